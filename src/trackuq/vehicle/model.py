@@ -34,14 +34,25 @@ from __future__ import annotations
 
 import numpy as np
 import exudyn as exu
-from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2, SensorBody, SensorObject
-from exudyn.utilities import CreateSymbolicUserFunction, RigidBodyInertia
+from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2, SensorBody
+from exudyn.utilities import RigidBodyInertia
 
 from . import contact as _contact
 from .consist import G, Vehicle
+from .suspension import (BUMP_ROW, LinearSuspension, bumpstop_forces, bumpstop_jacobian,
+                         bumpstop_row)
 from .track import RailTable, TrackDesign
 
 esym = exu.symbolic
+
+
+def _sparse(M: np.ndarray) -> exu.MatrixContainer:
+    """A sparse matrix (triplets of the non-zero entries) for an ObjectGenericODE2."""
+    mc = exu.MatrixContainer()
+    r, c = np.nonzero(M)
+    mc.SetWithSparseMatrixCSR(M.shape[0], M.shape[1], np.column_stack([r, c, M[r, c]]),
+                              useDenseMatrix=False)
+    return mc
 
 
 def _diag(values) -> exu.MatrixContainer:
@@ -122,12 +133,7 @@ class TrainModel:
                 self.sensors[key + "__rotation"] = mbs.AddSensor(SensorBody(
                     bodyNumber=self.body_index[sd["body"]], storeInternal=True, writeToFile=False,
                     outputVariableType=exu.OutputVariableType.Rotation))
-        self._bumpstop_sensors = []
-        if record_bumpstops:
-            for co, gap, k in getattr(self, "_bumpstops", []):
-                self._bumpstop_sensors.append((mbs.AddSensor(SensorObject(
-                    objectNumber=co, storeInternal=True, writeToFile=False,
-                    outputVariableType=exu.OutputVariableType.Displacement)), co, gap, k))
+        self.record_bumpstops = bool(record_bumpstops) and bool(getattr(self, "_bump_rows", []))
         for name, body, var in extra_sensors:
             self.sensors[name] = mbs.AddSensor(SensorBody(
                 bodyNumber=self.body_index[body], storeInternal=True, writeToFile=False,
@@ -144,49 +150,73 @@ class TrainModel:
             i0 = mbs.GetNodeODE2Index(self.track_node)
             idx += list(range(i0, i0 + 3 * len(self.ws_nodes)))
         self.ltg = np.array(idx)
+        if self.record_bumpstops:
+            self.bump_ltg = np.array([mbs.GetNodeODE2Index(n) + k for n in self.bump_nodes
+                                      for k in range(6)])
 
     # ------------------------------------------------------------------ suspensions
-    def _csd(self, b0, b1, lp0, lp1, k, c, off=(0.0, 0.0, 0.0), uf=None, settle=False, kin=None,
-             offset_follows_curve=False):
-        co = self.mbs.CreateCartesianSpringDamper(
-            itemNumbers=[self.body_index[b0], self.body_index[b1]], localPosition0=list(lp0),
-            localPosition1=list(lp1), stiffness=list(k), damping=list(c), offset=list(off), show=False)
+    def _csd(self, b0, b1, lp0, lp1, k, c, off=(0.0, 0.0, 0.0), bumpstops=None, settle=False,
+             kin=None):
+        """A Cartesian spring-damper (global axes) between two bodies: its linear part goes into
+        the train's linear suspension element; ``bumpstops`` (gap_y, k_y, gap_z, k_z) add an
+        Exudyn connector for the clearances, whose offset follows the curve so that the
+        bumpstops see the displacement relative to the curve (returned)."""
+        self._lin.cartesian(b0, b1, lp0, lp1, k, c, off, settle)
         if kin is not None:          # (kx, ky, kz) seen by the curve's kinematic offsets
-            kin = list(map(float, kin))
-            if offset_follows_curve:
-                # the element's own offset carries the curve's x, y offsets, so that its
-                # bumpstops see the displacement relative to the curve
-                self._offset_elements.append((co, b0, b1, np.array(lp0, float), np.array(lp1, float),
-                                              np.array(off, float)))
-                kin[0] = kin[1] = 0.0
-            self._kin.append((b0, b1, np.array(lp0, float), np.array(lp1, float), *kin))
-        if settle:
-            self._settle_damping.append((co, np.array(c, float)))
-        if uf is not None:
-            f = CreateSymbolicUserFunction(self.mbs, uf, "springForceUserFunction", co)
-            self._keep.append(f)
-            self.mbs.SetObjectParameter(co, "springForceUserFunction", f)
-        return co
+            self._kin.append((b0, b1, np.array(lp0, float), np.array(lp1, float),
+                              *map(float, kin)))
+        if bumpstops is None:
+            return None
+        j = len(self._bump_rows)
+        self._bump_rows.append((b0, b1, np.array(lp0, float), np.array(lp1, float),
+                                np.array(off, float), tuple(map(float, bumpstops))))
+        # its offset follows the curve: the bumpstops see the displacement relative to the curve
+        self._offset_elements.append((j, b0, b1, np.array(lp0, float), np.array(lp1, float),
+                                      np.array(off, float)))
+        return j
 
-    @staticmethod
-    def _secondary_uf(gap_y, k_y, gap_z, k_z):
-        # Exudyn passes displacement = p1 - p0 - offset; the vertical gap counts from the static
-        # position (displacement + offset). Bumpstops are one-sided in compression, two-sided laterally.
-        def uf(mbs, t, itemNumber, displacement, velocity, stiffness, damping, offset):
-            uy = displacement[1]
-            uz = displacement[2]
-            fy = k_y * (esym.max(uy - gap_y, 0.0) + esym.min(uy + gap_y, 0.0))
-            fz = -k_z * esym.max(-(uz + offset[2]) - gap_z, 0.0)
-            return [stiffness[0] * displacement[0] + damping[0] * velocity[0],
-                    stiffness[1] * uy + damping[1] * velocity[1] + fy,
-                    stiffness[2] * uz + damping[2] * velocity[2] + fz]
-        return uf
+    def _bumpstop_object(self):
+        """One ObjectGenericODE2 on the bodies that carry bumpstops, its forces from
+        :func:`trackuq.vehicle.suspension.bumpstop_forces`."""
+        mbs = self.mbs
+        names = list(dict.fromkeys(n for row in self._bump_rows for n in row[:2]))
+        at = {n: 6 * i for i, n in enumerate(names)}
+        pos = {b.name: np.array([self.x_shift + b.x, 0.0, b.z]) for b in self.body_list}
+        geo = [bumpstop_row(at[a], at[b], pA, pB, (pos[b] + pB) - (pos[a] + pA), *stops)
+               for a, b, pA, pB, _, stops in self._bump_rows]
+        self.bump_geo = np.ascontiguousarray(geo, float).reshape(-1, BUMP_ROW)
+        nB = self.bump_geo.shape[0]
+        self.bump_base = np.array([row[4] for row in self._bump_rows]).reshape(-1, 3)
+        self.bump_offset = self.bump_base.copy()
+        nodes = [mbs.GetObject(self.body_index[n])["nodeNumber"] for n in names]
+        self.bump_nodes = nodes
+        n_q = 6 * len(nodes)
+        gen = np.zeros(n_q)
+        disp = np.zeros((nB, 3))
+        self._bump_disp = disp
+        jac_out = np.zeros((144 * nB, 3))
+        geo_, off_ = self.bump_geo, self.bump_offset
+
+        def force_uf(mbs, t, itemNumber, q, q_t):
+            return bumpstop_forces(np.fromiter(q, float, n_q), geo_, off_, gen, disp)
+
+        def jacobian_uf(mbs, t, itemNumber, q, q_t, f_q, f_qt):
+            bumpstop_jacobian(np.fromiter(q, float, n_q), geo_, off_, float(f_q), jac_out)
+            mc = exu.MatrixContainer()
+            mc.SetWithSparseMatrixCSR(n_q, n_q, jac_out, useDenseMatrix=False)
+            return mc
+
+        bumpstop_forces(np.zeros(n_q), geo_, off_, gen, disp)       # compile / load cache
+        bumpstop_jacobian(np.zeros(n_q), geo_, off_, 1.0, jac_out)
+        mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force_uf,
+                                        jacobianUserFunction=jacobian_uf))
 
     def _suspensions(self):
         veh = self.veh
         cars = {c.name: c for c in veh.cars}
-        self._settle_damping = []
-        self._bumpstops = []              # (secondary connector, lateral gap, stiffness)
+        self._lin = lin = LinearSuspension(
+            {b.name: [self.x_shift + b.x, 0.0, b.z] for b in self.body_list})
+        self._bump_rows = []              # (body A, body B, pA, pB, offset, gaps and rates)
         for bg in veh.bogies:
             p = bg.params
             fr = f"bogie_{bg.number}"
@@ -205,8 +235,8 @@ class TrainModel:
             ks, cs, bs = sec["k_xyz"], list(sec["c_xyz"]), float(sec["half_track_m"])
             cs[1] += 0.5 * float(p["lateral_damper"]["c"])     # lateral damper split on both sides
             bump = p["bumpstops"]
-            uf = self._secondary_uf(float(bump["lateral_gap_m"]), float(bump["lateral_k"]),
-                                    float(bump["vertical_gap_m"]), float(bump["vertical_k"]))
+            stops = (float(bump["lateral_gap_m"]), float(bump["lateral_k"]),
+                     float(bump["vertical_gap_m"]), float(bump["vertical_k"]))
             Fs = 0.5 * veh.secondary_load[bg.number - 1]
             # Vertical air-spring force on an axial spring between points L/2 below and above the
             # seat: the force pair stays collinear, so the roll moment of a laterally displaced
@@ -217,16 +247,10 @@ class TrainModel:
             kc = [float(ks[0]), float(ks[1]) + Fs / Lax, 0.0]
             cc = [float(cs[0]), float(cs[1]), 0.0]
             for sg in (1.0, -1.0):
-                co = self._csd(fr, car.name, [0.0, sg * bs, zs - zf], [xr, sg * bs, zs - car.z], kc,
-                               cc, [0.0, 0.0, 0.0], uf, settle=True, kin=ks,
-                               offset_follows_curve=True)
-                self._bumpstops.append((co, float(bump["lateral_gap_m"]), float(bump["lateral_k"])))
-                ax = self.mbs.CreateSpringDamper(
-                    itemNumbers=[self.body_index[fr], self.body_index[car.name]],
-                    localPosition0=[0.0, sg * bs, zs - zf - 0.5 * Lax],
-                    localPosition1=[xr, sg * bs, zs - car.z + 0.5 * Lax],
-                    referenceLength=Lax + Fs / kz, stiffness=kz, damping=cz, show=False)
-                self._settle_damping.append((ax, cz))
+                self._csd(fr, car.name, [0.0, sg * bs, zs - zf], [xr, sg * bs, zs - car.z], kc,
+                          cc, [0.0, 0.0, 0.0], stops, settle=True, kin=[kc[0], kc[1], kz])
+                lin.axial(fr, car.name, [0.0, sg * bs, zs - zf - 0.5 * Lax],
+                          [xr, sg * bs, zs - car.z + 0.5 * Lax], kz, cz, Lax + Fs / kz, settle=True)
                 by = float(p["yaw_damper"]["half_track_m"])
                 self._csd(fr, car.name, [0.0, sg * by, zs - zf], [xr, sg * by, zs - car.z],
                           [0.0, 0.0, 0.0], [float(p["yaw_damper"]["c"]), 0.0, 0.0], settle=True)
@@ -234,12 +258,7 @@ class TrainModel:
                       [float(p["traction_rod"]["k"]), 0.0, 0.0], [0.0, 0.0, 0.0])
             k_roll = float(p["anti_roll_bar"]["k_roll"])
             if k_roll > 0.0:          # anti-roll bar: roll stiffness between frame and car body
-                K = np.zeros((6, 6))
-                K[3, 3] = k_roll
-                self.mbs.CreateRigidBodySpringDamper(
-                    itemNumbers=[self.body_index[fr], self.body_index[car.name]],
-                    localPosition0=[0.0, 0.0, zs - zf], localPosition1=[xr, 0.0, zs - car.z],
-                    stiffness=K, damping=np.zeros((6, 6)), useIntrinsicFormulation=False, show=False)
+                lin.roll(fr, car.name, k_roll)
         for art in veh.articulations:
             host, car = cars[art["host"]], cars[art["car"]]
             self._csd(host.name, car.name, [art["x"] - host.x, 0.0, art["z"] - host.z],
@@ -247,11 +266,17 @@ class TrainModel:
                       [0.0, 0.0, veh.articulation_load[car.name] / art["k"]], kin=[art["k"]] * 3)
         for cp in veh.couplers:
             c0, c1 = cars[cp["cars"][0]], cars[cp["cars"][1]]
-            self.mbs.CreateSpringDamper(
-                itemNumbers=[self.body_index[c0.name], self.body_index[c1.name]],
-                localPosition0=[cp["dx"][0], 0.0, cp["z"] - c0.z],
-                localPosition1=[cp["dx"][1], 0.0, cp["z"] - c1.z],
-                stiffness=cp["k"], damping=cp["c"], show=False)
+            lin.axial(c0.name, c1.name, [cp["dx"][0], 0.0, cp["z"] - c0.z],
+                      [cp["dx"][1], 0.0, cp["z"] - c1.z], cp["k"], cp["c"])
+        self._lin_objects = []
+        for (a, b), (K, D, Ds, f) in lin.pairs.items():
+            nodes = [self.mbs.GetObject(self.body_index[n])["nodeNumber"] for n in (a, b)]
+            obj = self.mbs.AddObject(ObjectGenericODE2(
+                nodeNumbers=nodes, stiffnessMatrix=_sparse(K), dampingMatrix=_sparse(D),
+                forceVector=f.tolist()))
+            self._lin_objects.append((obj, D, Ds))
+        if self._bump_rows:
+            self._bumpstop_object()
 
     # ------------------------------------------------------------------ contact
     def _contact(self):
@@ -407,9 +432,10 @@ class TrainModel:
         self.ext[:, 2] += r * self.ws_mass * az
         if len(self._offset_elements):
             kap_o, _, _ = self.design.curve_accelerations(self._offset_s + self.V * t, self.V)
-            for j, (co, *_, base) in enumerate(self._offset_elements):
+            for j, (jb, *_, base) in enumerate(self._offset_elements):
                 o = self._offset_unit[j] * (r * kap_o[j])
-                self.mbs.SetObjectParameter(co, "offset", [base[0] + o[0], base[1] + o[1], base[2]])
+                self.bump_offset[jb, 0] = base[0] + o[0]
+                self.bump_offset[jb, 1] = base[1] + o[1]
         if self.curve_load_idx:
             kap, ay, az = self.design.curve_accelerations(self.curve_refx + self.V * t, self.V)
             lo = loads[self._other_rows]
@@ -440,11 +466,19 @@ class TrainModel:
         xy[2] = q[6 * nW::3] if self.flexible else 0.0
         self.out_y.append(xy)
 
+    def _sample_bumpstops(self, qb):
+        disp = np.zeros_like(self._bump_disp)
+        bumpstop_forces(qb, self.bump_geo, self.bump_offset, np.zeros(qb.size), disp)
+        self.out_bump.append(disp)
+
     def _post_step(self, mbs, t):
         if t >= self.next_out - 1e-9:
-            q = mbs.systemData.GetODE2Coordinates()[self.ltg]
+            q_all = mbs.systemData.GetODE2Coordinates()
+            q = q_all[self.ltg]
             qt = mbs.systemData.GetODE2Coordinates_t()[self.ltg]
             self._sample(t, q, qt)
+            if self.record_bumpstops:
+                self._sample_bumpstops(q_all[self.bump_ltg])
             self.next_out += self.sample_dt
         return True
 
@@ -461,6 +495,7 @@ class TrainModel:
         self.sample_factor = int(round(k))
         self.sample_dt = h if self.sample_factor > 1 else self.out_dt
         self.out_t, self.out_w, self.out_n, self.out_y = [], [], [], []
+        self.out_bump = []
         self.next_out = 0.0
         self.kappa[:] = 0.0
         self.ext[:] = 0.0
@@ -474,6 +509,9 @@ class TrainModel:
             q0 = np.concatenate([q0, mbs.GetNodeParameter(self.track_node, "initialCoordinates")])
             v0 = np.concatenate([v0, mbs.GetNodeParameter(self.track_node, "initialCoordinates_t")])
         self._sample(0.0, q0, v0)
+        if self.record_bumpstops:
+            self._sample_bumpstops(np.array([mbs.GetNodeParameter(n, "initialCoordinates")
+                                             for n in self.bump_nodes]).ravel())
         self.next_out = self.sample_dt
         ss = exu.SimulationSettings()
         ss.solution.file.write = False
@@ -519,13 +557,15 @@ class TrainModel:
         self.rails.C[:] = 0.0
         design = self.design
         self.design = TrackDesign("curve", design.length_m, design.radius_m, design.cant_mm)
-        for idx, c in self._settle_damping:
-            mbs.SetObjectParameter(idx, "damping", (damping_scale * c).tolist() if np.ndim(c) else damping_scale * c)
+        for obj, D, Ds in self._lin_objects:
+            if Ds.any():
+                mbs.SetObjectParameter(obj, "dampingMatrix", _sparse(D + (damping_scale - 1.0) * Ds))
         try:
             self.solve(duration_s)
         finally:
-            for idx, c in self._settle_damping:
-                mbs.SetObjectParameter(idx, "damping", c.tolist() if np.ndim(c) else c)
+            for obj, D, Ds in self._lin_objects:
+                if Ds.any():
+                    mbs.SetObjectParameter(obj, "dampingMatrix", _sparse(D))
             self.rails.C[:] = saved_C
             self.design = design
         q = mbs.systemData.GetODE2Coordinates()
@@ -554,14 +594,14 @@ class TrainModel:
         return np.array(self.out_t), np.array(self.out_w)
 
     def bumpstop_forces(self) -> np.ndarray:
-        """Lateral bumpstop force of every secondary spring (n, n_springs) at the sensor times, from
-        the recorded displacement the spring sees (markers' relative displacement minus the
-        element offset, i.e. relative to the curve; needs ``record_bumpstops``)."""
-        out = []
-        for sensor, _, gap, k in self._bumpstop_sensors:
-            uy = self.mbs.GetSensorStoredData(sensor)[:, 2]
-            out.append(k * (np.maximum(uy - gap, 0.0) + np.minimum(uy + gap, 0.0)))
-        return np.array(out).T
+        """Lateral bumpstop force of every secondary spring (n, n_springs) at the output times,
+        from the displacement the bumpstop sees (relative to the curve; needs
+        ``record_bumpstops``)."""
+        if not self.out_bump:
+            return np.zeros((0, len(getattr(self, "_bump_rows", []))))
+        uy = np.array(self.out_bump)[:, :, 1]
+        gap, k = self.bump_geo[:, BUMP_ROW - 4], self.bump_geo[:, BUMP_ROW - 3]
+        return k * (np.maximum(uy - gap, 0.0) + np.minimum(uy + gap, 0.0))
 
     def lateral_offsets(self) -> np.ndarray:
         """Lateral offset of each wheelset from its rails' centre line (n, nW) at the output
