@@ -141,3 +141,21 @@ def test_bumpstop_forces_are_dead_zone_springs_in_both_directions_and_one_sided_
         assert gen[7] == pytest.approx(-fy)
         assert gen[8] == pytest.approx(-fz)
         assert gen[1] == pytest.approx(fy)
+
+
+def test_sampled_wheel_forces_are_those_of_the_accepted_state():
+    """The wheel forces are taken from the contact evaluation of Exudyn's last Newton residual;
+    they must equal a fresh evaluation at the accepted state, bitwise, on a rough track with
+    flange contact and at a step finer than the output period."""
+    from trackuq.synthetic import reference_spectrum_track
+    from trackuq.vehicle import TrackDesign, TrainSimulator, load_vehicle
+    veh = load_vehicle("config/vehicles/tgv_4car.yaml")
+    irr = reference_spectrum_track("high", 60.0, 1)
+    out = {}
+    for last in (True, False):
+        sim = TrainSimulator(veh, TrackDesign("tangent", 60.0), time_step_s=1.25e-3)
+        sim.model.sample_from_last_rhs = last
+        sim.run(irr, t_end=2.5)
+        out[last] = sim.model.wheel_forces()[1], sim.model.zone_normal_forces()
+    assert np.array_equal(out[True][0], out[False][0])
+    assert np.array_equal(out[True][1], out[False][1])

@@ -1,18 +1,21 @@
 """Exudyn assembly of the articulated train.
 
 Every body is a 6-dof rigid body (Rxyz rotation node, small angles) in the unrolled track
-frame (x = s along the track, y left, z up, rails at z = 0). Suspensions are Exudyn's C++
-CartesianSpringDamper / SpringDamper connectors, the anti-roll bars rigid-body spring-dampers
-with a roll stiffness only; the secondary bumpstops are small symbolic user functions acting on
-the displacement relative to the curve (their element offset carries the chord offset of the
-straight bodies); all wheel-rail contacts are one ObjectGenericODE2 whose force user function
-calls the numba kernel :func:`trackuq.vehicle.contact.contact_forces`. With a flexible track, a
+frame (x = s along the track, y left, z up, rails at z = 0). The suspensions (springs, dampers,
+traction rods, anti-roll bars, articulations, couplers) are linear elements with small-angle
+kinematics, one ObjectGenericODE2 of constant stiffness and damping per pair of bodies
+(:mod:`trackuq.vehicle.suspension`, equal to Exudyn's exact connectors to first order, their
+preloads' geometric stiffness included); the secondary bumpstops act on the displacement
+relative to the curve (their offsets carry the chord offset of the straight bodies) through one
+ObjectGenericODE2 whose force user function is a numba kernel; all wheel-rail contacts are one
+ObjectGenericODE2 whose force user function calls the numba kernel
+:func:`trackuq.vehicle.contact.contact_forces`. With a flexible track, a
 NodeGenericODE2 holds the lateral, vertical and roll coordinates of the track under every
 wheelset (a second ObjectGenericODE2 gives their mass, springs, dampers and static preload).
 
 Outputs: every output period (400 Hz) the wheel forces, the normal force of every contact zone
-and the wheelsets' lateral offsets from their rails are sampled from the kernel at the accepted
-state; with a step finer than the output period every step is sampled (``sample_factor``) and
+and the wheelsets' lateral offsets from their rails are sampled at the accepted state (the
+contact forces of the converged Newton iterate's residual); with a step finer than the output period every step is sampled (``sample_factor``) and
 the caller decimates with an anti-aliasing filter.
 
 Reference configuration = static equilibrium on tangent track: spring offsets carry the static
@@ -43,7 +46,6 @@ from .suspension import (BUMP_ROW, LinearSuspension, bumpstop_forces, bumpstop_j
                          bumpstop_row)
 from .track import RailTable, TrackDesign
 
-esym = exu.symbolic
 
 
 def _sparse(M: np.ndarray) -> exu.MatrixContainer:
@@ -89,6 +91,9 @@ class TrainModel:
         self.ramp_T = float(sim.get("curve_ramp_s", 1.0))
         #: print Exudyn's CPU-time breakdown and solver statistics after each solve (benchmarks)
         self.solver_statistics = False
+        #: sample the wheel forces from the contact evaluation of the converged Newton iterate
+        #: instead of evaluating the contacts again after each step
+        self.sample_from_last_rhs = True
         #: Exudyn SimulationSettings overrides {"timeIntegration.newton.x": value}, applied last
         #: in :meth:`solve` (benchmarks comparing solver settings)
         self.solver_overrides = {}
@@ -158,9 +163,9 @@ class TrainModel:
     def _csd(self, b0, b1, lp0, lp1, k, c, off=(0.0, 0.0, 0.0), bumpstops=None, settle=False,
              kin=None):
         """A Cartesian spring-damper (global axes) between two bodies: its linear part goes into
-        the train's linear suspension element; ``bumpstops`` (gap_y, k_y, gap_z, k_z) add an
-        Exudyn connector for the clearances, whose offset follows the curve so that the
-        bumpstops see the displacement relative to the curve (returned)."""
+        the train's linear suspension element; ``bumpstops`` (gap_y, k_y, gap_z, k_z) add a row
+        to the bumpstop object, whose offset follows the curve so that the bumpstops see the
+        displacement relative to the curve (its index is returned)."""
         self._lin.cartesian(b0, b1, lp0, lp1, k, c, off, settle)
         if kin is not None:          # (kx, ky, kz) seen by the curve's kinematic offsets
             self._kin.append((b0, b1, np.array(lp0, float), np.array(lp1, float),
@@ -451,12 +456,18 @@ class TrainModel:
             self._set_curve(t - 0.5 * self.h)
         return True
 
-    def _sample(self, t, q, qt):
-        self._kern(q, qt, self.refx, self.refz, self.rails.C, self.prm, self.dv0, self.tab,
-                   self.kappa, self.ext, self._g2, self._w2, self._n2)
+    def _sample(self, t, q, qt, evaluate=True):
+        if evaluate:
+            self._kern(q, qt, self.refx, self.refz, self.rails.C, self.prm, self.dv0, self.tab,
+                       self.kappa, self.ext, self._g2, self._w2, self._n2)
+            self.out_w.append(self._w2.copy())
+            self.out_n.append(self._n2.copy())
+        else:
+            # Exudyn's Newton ends with a residual at the accepted state: the contact forces of
+            # that last evaluation are the state's (bitwise, tests/test_vehicle_suspension.py)
+            self.out_w.append(self.wheel.copy())
+            self.out_n.append(self.normal.copy())
         self.out_t.append(t)
-        self.out_w.append(self._w2.copy())
-        self.out_n.append(self._n2.copy())
         # the wheelsets' x, y and their track bodies' y: lateral_offsets() turns them into
         # offsets from the rails after the run (one vectorised rail lookup, not one per sample)
         nW = len(self.ws_nodes)
@@ -476,7 +487,7 @@ class TrainModel:
             q_all = mbs.systemData.GetODE2Coordinates()
             q = q_all[self.ltg]
             qt = mbs.systemData.GetODE2Coordinates_t()[self.ltg]
-            self._sample(t, q, qt)
+            self._sample(t, q, qt, evaluate=not self.sample_from_last_rhs)
             if self.record_bumpstops:
                 self._sample_bumpstops(q_all[self.bump_ltg])
             self.next_out += self.sample_dt
