@@ -25,7 +25,9 @@ default-resources:
 # Measured costs (python benchmarks/bench_job_sizes.py over the results/benchmarks and logs of
 # a default run; README "Cost model"), for the chunk sizes of config/cluster.yaml: runtime is
 # 3x the predicted time (chunked rules: 200 realizations x 4.5 CPU-s or 150 campaign runs x
-# 8 CPU-s, plus the job's start-up), at least 5 min, doubled on a retry; mem_mb is 2x the script's peak RSS
+# 8 CPU-s, plus the job's start-up: the train before its linear suspensions; with them a chunk
+# takes about half, so these limits keep a 5-6x margin), at least 5 min, doubled on a retry;
+# mem_mb is 2x the script's peak RSS
 # plus the two Snakemake processes of the SLURM job step (280 MB each), rounded up to 500 MB.
 set-resources:
   build_global_model:
