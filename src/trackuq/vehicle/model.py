@@ -108,6 +108,7 @@ class TrainModel:
         self.body_list = bodies
         self._kin = []
         self._offset_elements = []
+        self._lin_objects = []           # (object, D, D_settle) of the linear suspension pairs
         for b in bodies:
             init = initial.get(b.name, {})
             kw = dict(initialVelocity=list(np.add([self.V, 0.0, 0.0], init.get("velocity", [0, 0, 0]))),
@@ -273,7 +274,6 @@ class TrainModel:
             c0, c1 = cars[cp["cars"][0]], cars[cp["cars"][1]]
             lin.axial(c0.name, c1.name, [cp["dx"][0], 0.0, cp["z"] - c0.z],
                       [cp["dx"][1], 0.0, cp["z"] - c1.z], cp["k"], cp["c"])
-        self._lin_objects = []
         for (a, b), (K, D, Ds, f) in lin.pairs.items():
             nodes = [self.mbs.GetObject(self.body_index[n])["nodeNumber"] for n in (a, b)]
             obj = self.mbs.AddObject(ObjectGenericODE2(
