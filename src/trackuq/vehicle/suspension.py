@@ -1,4 +1,4 @@
-"""The train's suspensions as one linear element: constant stiffness and damping matrices.
+"""The train's suspensions as linear elements: constant stiffness and damping matrices.
 
 Every suspension element of the consist (primary and secondary springs and dampers, yaw and
 lateral dampers, traction rods, anti-roll bars, articulations, couplers) joins two rigid bodies at
@@ -9,17 +9,18 @@ relative displacement of the two points is linear in the bodies' coordinates
     d = d0 + L q_e,   L = [-I, [p_A]x, I, -[p_B]x]   (q_e = [u_A, theta_A, u_B, theta_B])
 
 and an element's force on body A is f = K3 (d - offset) + C3 d' (minus that on B), its generalized
-forces -L^T f. Summed over the elements this is K q + D q' = f_static: a single Exudyn
-ObjectGenericODE2 with constant sparse matrices, evaluated and differentiated in C++ without a
-per-element marker evaluation (the connectors it replaces were ~45 % of every right-hand side and
+forces -L^T f. Summed over the elements of each pair of bodies this is K q + D q' = f_static:
+one Exudyn ObjectGenericODE2 per pair with constant sparse matrices, evaluated and
+differentiated in C++ without a per-element marker evaluation (the connectors it replaces were ~45 % of every right-hand side and
 ~60 % of every Jacobian of the articulated train).
 
 Kept from the exact connectors, to first order: the lever arms rotating with the bodies under the
 static preloads (geometric stiffness [f0]x[p]x on the rotation coordinates), and for an axial
 spring its direction following the displacement (transverse stiffness T0 / l of a preloaded
 spring: the air-spring column's couple). Dropped: second-order terms in the rotations
-(theta^2 p, micrometres on a train). The model is the small-displacement formulation of
-VAMPIRE-class railway vehicle tools (linear suspension, nonlinear wheel-rail contact).
+(theta^2 p, micrometres on a train). Linear suspensions with nonlinear wheel-rail contact are
+the usual small-displacement formulation of railway vehicle dynamics codes (recalled, not
+checked against a source here).
 The secondary bumpstops (dead-zone springs) are one more ObjectGenericODE2 whose force user
 function calls :func:`bumpstop_forces` (numba) with the same kinematics.
 """
