@@ -1,5 +1,6 @@
 """Shared fixtures: the tiny synthetic workflow run that the workflow and report tests read."""
 
+import hashlib
 import shutil
 import subprocess
 import sys
@@ -72,24 +73,48 @@ def planned_jobs(workdir, *args, config="tiny.yaml") -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["rule", "wildcards"])
 
 
-def read_results(workdir) -> dict:
-    res = Path(workdir) / "results" / "synthetic"
-    out = {}
-    for sid in TINY["targets"]:
-        d = res / "stretches" / sid
-        out[f"{sid}/delta"] = (d / "delta.json").read_text()
-        for tau in range(3):
-            out[f"{sid}/{tau}/c_sim"] = (d / f"tau_{tau}/c_sim.csv").read_text()
-            out[f"{sid}/{tau}/c_mod"] = (d / f"tau_{tau}/c_mod.csv").read_text()
-        out[f"{sid}/forecast"] = (d / "evolution/forecast.csv").read_text()
-    out["pairs"] = (res / "campaign/pairs.csv").read_text()
-    return out
+#: the results folder of the embedded synthetic line (results/<data set>)
+RESULTS = "results/synthetic"
+
+
+def result_files(workdir) -> dict[str, Path]:
+    """Every result file of a run of the synthetic line but its logs and timings
+    (path relative to the results folder -> path)."""
+    res = Path(workdir) / RESULTS
+    return {str(p.relative_to(res)): p for p in sorted(res.rglob("*"))
+            if p.is_file() and p.relative_to(res).parts[0] not in ("logs", "benchmarks")}
+
+
+def digest(workdir) -> dict[str, str]:
+    """SHA-256 of every result file (relative path -> hex digest)."""
+    return {k: hashlib.sha256(p.read_bytes()).hexdigest() for k, p in result_files(workdir).items()}
 
 
 @pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory):
+def _tiny(tmp_path_factory):
     work = copy_project(tmp_path_factory.mktemp("tiny"), TINY)
     snakemake(work)
-    return work
+    # taken before any test adds to the folder (the report, screenshots, other data sets)
+    return work, digest(work)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(_tiny):
+    """The tiny line run end to end once per session (a project folder)."""
+    return _tiny[0]
+
+
+@pytest.fixture(scope="session")
+def tiny_digest(_tiny):
+    """The uninterrupted tiny run's result files as it left them: the bitwise reference of the
+    stopped-and-resumed run and of the run on SLURM."""
+    return _tiny[1]
+
+
+@pytest.fixture(scope="session")
+def tiny_report(tiny_run):
+    """The Snakemake report of the tiny run (made once; read by the report and browser tests)."""
+    proc = snakemake(tiny_run, "--report", f"{RESULTS}/report.html")
+    return tiny_run / RESULTS / "report.html", proc
 
 

@@ -11,7 +11,6 @@ import re
 import pytest
 
 from chromium import Browser, chromium_binary
-from conftest import snakemake
 
 pytestmark = [pytest.mark.workflow, pytest.mark.slow,
               pytest.mark.skipif(chromium_binary() is None and not __import__("os").environ.get("CI"),
@@ -91,10 +90,8 @@ def check_summary(summary_html, targets, screenshot=None):
 
 
 @pytest.fixture(scope="module")
-def report(tiny_run):
-    path = tiny_run / "results/synthetic/report.html"
-    snakemake(tiny_run, "--report", "results/synthetic/report.html")
-    return path
+def report(tiny_report):
+    return tiny_report[0]
 
 
 def _expected(targets):
