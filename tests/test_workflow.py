@@ -22,7 +22,7 @@ import yaml
 
 from trackuq.indicators import INDICATOR_LABELS
 
-from conftest import TINY, copy_project, planned_jobs, read_results, snakemake
+from conftest import RESULTS, TINY, copy_project, digest, planned_jobs, snakemake
 
 
 @pytest.mark.workflow
@@ -97,11 +97,11 @@ def test_rerun_is_a_no_op(tiny_run):
 
 @pytest.mark.workflow
 @pytest.mark.slow
-def test_report(tiny_run):
-    out = snakemake(tiny_run, "--report", "results/synthetic/report.html")
+def test_report(tiny_report):
+    path, out = tiny_report
     assert "Docutils" not in out.stdout + out.stderr
     assert "System Message" not in out.stdout + out.stderr
-    html = (tiny_run / "results/synthetic/report.html").read_text(errors="replace")
+    html = path.read_text(errors="replace")
     assert "System Message" not in html
     assert len(html) > 100_000
     for caption in ("Figure 1", "Figure 3", "Figure 6", "Figure 7", "Figure 8", "Figure 10"):
@@ -112,14 +112,15 @@ def test_report(tiny_run):
 @pytest.mark.slow
 def test_editing_one_record_reruns_only_that_stretch(tiny_run):
     f = tiny_run / "results/synthetic/synthetic_line/measurements/S0003/tau_1.csv"
-    saved = f.read_text()
+    saved, stamp = f.read_text(), f.stat()
     try:
         frame = pd.read_csv(f)
         frame.loc[10, "vertical_mm"] += 0.5
         frame.to_csv(f, index=False)
         jobs = planned_jobs(tiny_run)
-    finally:
+    finally:  # the record as it was, time stamp included (the run stays complete)
         f.write_text(saved)
+        os.utime(f, ns=(stamp.st_atime_ns, stamp.st_mtime_ns))
     assert not jobs.empty
     assert not jobs["wildcards"].str.contains("S0008").any()
     assert "build_global_model" not in set(jobs["rule"])  # the line-level model is kept
@@ -150,23 +151,52 @@ def test_more_realizations_run_only_the_missing_chunks(tiny_run):
 
 @pytest.mark.workflow
 @pytest.mark.slow
-def test_results_bitwise_reproducible_after_a_stop(tiny_run, tmp_path):
+def test_results_bitwise_reproducible_after_a_stop(tiny_run, tiny_digest, tmp_path):
     """A run stopped midway resumes with the same command and gives the same files as the
-    uninterrupted run (every draw is seeded by config and wildcards)."""
+    uninterrupted run (every draw is seeded by config and wildcards).
+
+    The stopped run is the uninterrupted run's folder (its results and Snakemake's records)
+    without target S0003's results: it redoes S0003 from its projections to the ranking, is
+    stopped (SIGTERM to Snakemake and its jobs) while one of S0003's train jobs runs, and
+    resumed; the line-level products it keeps (line, global model, campaign, output noise) are
+    made from scratch, and compared bitwise, by the SLURM run."""
+    sid, other = "S0003", "S0008"
     work = copy_project(tmp_path / "stopped", TINY)
+    shutil.copytree(tiny_run / ".snakemake", work / ".snakemake",
+                    ignore=shutil.ignore_patterns("locks", "log", "incomplete"))
+    src, dest = tiny_run / RESULTS, work / RESULTS
+    for path in sorted(src.rglob("*")):
+        rel = path.relative_to(src)
+        keep = str(rel) in tiny_digest or rel.parts[0] in ("logs", "benchmarks")
+        if path.is_file() and keep and rel.parts[:2] != ("stretches", sid):
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, dest / rel)  # with its time stamp
+    # what the run redoes: the target's jobs and the line-level ones that gather every target
+    jobs = planned_jobs(work)
+    assert not jobs["wildcards"].str.contains(other).any(), jobs
+    assert {"run_vehicle", "evolve_indicators", "rank_stretches"} <= set(jobs["rule"])
+    assert not {"synthesise_line", "build_global_model", "simulate_campaign",
+                "identify_output_noise"} & set(jobs["rule"])
     cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--configfile", "tiny.yaml"]
     proc = subprocess.Popen(cmd, cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
-    marker = work / "results/synthetic/stretches/S0003/delta_coarse.json"
+    # the first chunk of local-model realizations is written: its train job starts next
+    samples = dest / f"stretches/{sid}"
     t0 = time.time()
-    while not marker.exists() and time.time() - t0 < 600 and proc.poll() is None:
-        time.sleep(0.5)
+    while (not any(samples.glob("tau_*/local_samples/chunk_*.h5")) and time.time() - t0 < 600
+           and proc.poll() is None):
+        time.sleep(0.2)
+    time.sleep(2.0)
     assert proc.poll() is None, "the run ended before it could be stopped"
     os.killpg(proc.pid, signal.SIGTERM)
     proc.wait(timeout=120)
-    assert not (work / "results/synthetic/maintenance_ranking.csv").exists()
+    assert not (samples / "evolution/forecast.csv").exists()
+    assert not all((samples / f"tau_{tau}/c_sim.csv").exists() for tau in range(3))
     snakemake(work)  # the same command
-    assert read_results(work) == read_results(tiny_run)
+    ours = digest(work)
+    assert sorted(ours) == sorted(tiny_digest)
+    different = [k for k in ours if ours[k] != tiny_digest[k]]
+    assert not different, f"files differ from the uninterrupted run: {different[:10]}"
 
 
 @pytest.fixture(scope="module")
