@@ -79,10 +79,12 @@ def squeue_jobs() -> pd.DataFrame:
 
 
 class Canceller(threading.Thread):
-    """Cancel (scancel) the first vehicle chunk job of a run once it has run for a while."""
+    """Cancel (scancel) the first vehicle chunk job of a run once it has run for a while; only
+    jobs submitted from ``workdir`` (the cluster may run other users' jobs)."""
 
-    def __init__(self, after_s: float = 4.0):
+    def __init__(self, workdir: Path, after_s: float = 4.0):
         super().__init__(daemon=True)
+        self.workdir = str(Path(workdir).resolve())
         self.after_s, self.cancelled, self.stop = after_s, None, threading.Event()
 
     @staticmethod
@@ -100,10 +102,12 @@ class Canceller(threading.Thread):
     def run(self):
         seen = {}
         while not self.stop.is_set() and self.cancelled is None:
-            out = subprocess.run(["squeue", "--noheader", "--states=RUNNING", "--format=%i|%k"],
-                                 capture_output=True, text=True).stdout
+            out = subprocess.run(["squeue", "--noheader", "--states=RUNNING",
+                                  "--format=%i|%Z|%k"], capture_output=True, text=True).stdout
             for line in out.splitlines():
-                slurm_id, comment = line.strip().split("|", 1)
+                slurm_id, workdir, comment = line.strip().split("|", 2)
+                if workdir.rstrip("/") != self.workdir:
+                    continue
                 if "chunk" not in comment and "run_vehicle" not in comment:
                     continue
                 seen.setdefault(slurm_id, time.time())
@@ -170,7 +174,7 @@ def three_steps(work: Path, args: list[str], during=None) -> dict:
 def slurm_run(slurm, tmp_path_factory):
     """The same through the SLURM profile; one running vehicle job is cancelled in step 2."""
     work = copy_project(tmp_path_factory.mktemp("slurm"), TINY)
-    canceller = Canceller()
+    canceller = Canceller(work)
     out = three_steps(work, SLURM_ARGS, during=canceller)
     out["cancelled"] = canceller.cancelled
     out["work"] = work
