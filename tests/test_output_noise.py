@@ -23,9 +23,15 @@ def settings(**kw):
     return on.OutputNoiseSettings.from_config(kw)
 
 
-# small sample counts: the whole file must stay well under 90 s on 2 shared cores
+# small sample counts: the whole file must stay well under 90 s on 2 shared cores; 2 bootstrap
+# replicates (not the default 10: fitted after the selection on their own streams, they change
+# nothing of the main fit the tests check; 2 keep them in the saved file)
 FAST = settings(n_samples=20_000, n_samples_search=4_000, ng_range=[3, 4], p_range=[2, 2],
-                polish_iter=10, min_pairs=20, min_supported_pairs=20)
+                polish_iter=10, min_pairs=20, min_supported_pairs=20, replicates=2)
+
+#: The selection checks fit no bootstrap replicate: they are fitted after the selection, on
+#: their own streams, and these checks read only the selected pair and the main fit.
+SELECTION = dict(n_samples=5000, n_samples_search=2000, ng_range=[7, 9], replicates=0)
 
 
 def skewed_law(n, rng):
@@ -236,7 +242,7 @@ def test_gaussian_data_at_200_pairs_selects_a_gaussian_germ():
     """Gaussian b, nu = 200, 5 seeds drawn here: (9, 1) in >= 4 of 5 against (7..9, 2)
     (measured 8 of 8 at nu = 20..200, benchmarks/bench_output_noise.py --selection-power).
     Tried break: selection by the in-sample likelihood picks p = 2 in 5 of 5."""
-    s = settings(n_samples=5000, n_samples_search=2000, ng_range=[7, 9])
+    s = settings(**SELECTION)
     seed = int(np.random.SeedSequence().entropy % 2**31)
     picks = [model_checks.selection_trial("gaussian", 200, s, seed, trial) for trial in range(5)]
     assert sum(r["gaussian_germ"] for r in picks) >= 4, (seed, [(r["ng"], r["p"]) for r in picks])
@@ -252,7 +258,7 @@ def test_skewed_law_at_200_pairs_selects_p2_and_its_skewness():
     sample skewness meets it in 2 % of data sets, and the identified law's worst marginal was
     off by 0.5-1.0 in the 3 data sets measured (medians 0.09-0.38 over 9 sets). Tried break:
     forcing the Gaussian germ (9, 1) fails all three."""
-    s = settings(n_samples=5000, n_samples_search=2000, ng_range=[7, 9])
+    s = settings(**SELECTION)
     seed = int(np.random.SeedSequence().entropy % 2**31)
     truth = model_checks.skewed_law_skewness()
     rel = []
@@ -309,16 +315,18 @@ def test_small_class_warning_pooling_and_replicates(skewed_data, tmp_path):
 def test_reproducible_with_the_seed(skewed_data, model):
     _, c_exp, c_sim = skewed_data
     s = settings(n_samples=3000, n_samples_search=1000, ng_range=[3, 3], p_range=[2, 2],
-                 max_iter=10, polish_iter=3)
+                 max_iter=10, polish_iter=3, replicates=1)
     m1 = on.identify(c_exp, c_sim, s, seed=5, curvature_class="curve")
     m2 = on.identify(c_exp, c_sim, s, seed=5, curvature_class="curve")
     m3 = on.identify(c_exp, c_sim, s, seed=6, curvature_class="curve")
     np.testing.assert_array_equal(m1.fit.y, m2.fit.y)
-    np.testing.assert_array_equal(m1.sample(50, np.random.default_rng(0)),
-                                  m2.sample(50, np.random.default_rng(0)))
+    for replicate in (None, 0):  # the main fit and its bootstrap replicate
+        np.testing.assert_array_equal(m1.sample(50, np.random.default_rng(0), replicate),
+                                      m2.sample(50, np.random.default_rng(0), replicate))
     assert not np.array_equal(m1.fit.y, m3.fit.y)
     # one stream per (class, N_g, p): the (3, 2) fit does not depend on the other pairs tried
-    wider = on.identify(c_exp, c_sim, dataclasses.replace(s, ng_range=(2, 3), p_range=(2, 3)),
+    wider = on.identify(c_exp, c_sim, dataclasses.replace(s, ng_range=(2, 3), p_range=(2, 3),
+                                                          replicates=0),
                         seed=5, curvature_class="curve")
     assert len(wider.err_table["err"]) == 3  # (2, 3), (3, 2), (3, 3)
     k = list(zip(wider.err_table["ng"], wider.err_table["p"])).index((3, 2))
