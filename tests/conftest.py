@@ -107,7 +107,7 @@ def tiny_run(_tiny):
 @pytest.fixture(scope="session")
 def tiny_digest(_tiny):
     """The uninterrupted tiny run's result files as it left them: the bitwise reference of the
-    stopped-and-resumed run and of the run on SLURM."""
+    stopped-and-resumed run."""
     return _tiny[1]
 
 
