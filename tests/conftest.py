@@ -1,6 +1,8 @@
 """Shared fixtures: the tiny synthetic workflow run that the workflow and report tests read."""
 
 import hashlib
+import os
+import secrets
 import shutil
 import subprocess
 import sys
@@ -11,6 +13,34 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _base_seed() -> int:
+    """The session's base seed: TRACKUQ_TEST_SEED (an integer, or "random" for a fresh one each
+    session, printed in the header), 0 by default so that a run of the suite is reproducible."""
+    raw = os.environ.get("TRACKUQ_TEST_SEED", "0")
+    if raw == "random":
+        return secrets.randbits(31)
+    try:
+        return int(raw)
+    except ValueError:
+        raise pytest.UsageError(
+            f"TRACKUQ_TEST_SEED={raw!r}: expected an integer or 'random'") from None
+
+
+BASE_SEED = _base_seed()
+
+
+def pytest_report_header(config):
+    return f"trackuq test seed: {BASE_SEED} (TRACKUQ_TEST_SEED=<integer>|random to change it)"
+
+
+@pytest.fixture
+def seed(request) -> int:
+    """This test's seed (< 2**31): the session's base seed hashed with the test's id, so every
+    test and every parameter set draws an independent stream, and a failure names its seed."""
+    digest_ = hashlib.sha256(f"{BASE_SEED}:{request.node.nodeid}".encode()).digest()
+    return int.from_bytes(digest_[:4], "little") >> 1
 
 TINY = {
     "targets": ["S0003", "S0008"],

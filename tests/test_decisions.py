@@ -1,5 +1,6 @@
 """Exceedance decisions on the interval with the adaptive Monte Carlo: wrong-decision rate at
-most 1 - confidence over simulated repetitions (binomial draws, no train), seeds drawn here.
+most 1 - confidence over simulated repetitions (binomial draws, no train), seeds from the
+`seed` fixture (TRACKUQ_TEST_SEED=random draws fresh ones).
 
 The break tried: deciding on a fixed-n interval (Clopper-Pearson) at every look of the adaptive
 rule, i.e. ignoring the sequential testing. At p = risk level every decision is wrong and the
@@ -39,8 +40,7 @@ def _upper_limit(rate_limit, n_rep):
 
 @pytest.mark.parametrize("p", [0.02, 0.05, 0.10])
 @pytest.mark.parametrize("confidence", [0.9, 0.95])
-def test_adaptive_decisions_wrong_rate_at_most_one_minus_confidence(p, confidence):
-    seed = int(np.random.SeedSequence().entropy % 2**32)  # independent seeds, drawn here
+def test_adaptive_decisions_wrong_rate_at_most_one_minus_confidence(p, confidence, seed):
     n_rep = 200
     rate, used = _wrong_rate(p, confidence, "confidence_sequence", n_rep, seed)
     assert rate <= 1.0 - confidence, (p, confidence, rate, seed)
@@ -48,9 +48,8 @@ def test_adaptive_decisions_wrong_rate_at_most_one_minus_confidence(p, confidenc
         assert used < 600, used
 
 
-def test_repeated_fixed_n_intervals_break_coverage():
+def test_repeated_fixed_n_intervals_break_coverage(seed):
     """The estimator broken once: fixed-n intervals looked at after every chunk."""
-    seed = int(np.random.SeedSequence().entropy % 2**32)
     rate, _ = _wrong_rate(RISK, 0.9, "clopper_pearson", 200, seed)
     assert rate > 0.1, rate  # what the test above would catch
 
@@ -107,10 +106,10 @@ def test_chunk_spans_do_not_depend_on_the_stopping_point():
     assert quick.min_realizations == 10 and quick.chunk_span(quick.first_look)[1] == 10
 
 
-def test_vectorised_decisions_match_the_interval():
+def test_vectorised_decisions_match_the_interval(seed):
     from trackuq.exceedance import decisions_at_level
 
-    g = np.random.default_rng()
+    g = np.random.default_rng(seed)
     n = g.integers(1, 3000, size=300)
     k = (g.random(300) * 0.15 * n).astype(int)
     fast = decisions_at_level(k, n, 0.9, RISK)
@@ -118,10 +117,10 @@ def test_vectorised_decisions_match_the_interval():
     assert list(fast) == slow
 
 
-def test_vectorised_clopper_pearson_matches_scipy():
+def test_vectorised_clopper_pearson_matches_scipy(seed):
     from trackuq.exceedance import decisions_at_level
 
-    g = np.random.default_rng()
+    g = np.random.default_rng(seed)
     n = g.integers(1, 500, size=100)
     k = (g.random(100) * 0.15 * n).astype(int)
     fast = decisions_at_level(k, n, 0.9, RISK, "clopper_pearson")

@@ -1,6 +1,6 @@
 """The maintenance forecast on generated stretches with a known date (trackuq.calibration's
 generator: log-linear, concave in ln C and linear-in-C truths with between-inspection scatter),
-seeds drawn inside the tests.
+seeds from the `seed` fixture (TRACKUQ_TEST_SEED=random draws fresh ones).
 
 Breaks tried on 120 cases (seed 777): the log-linear form alone, without the backtest's choice
 and inflation, covers 0.69 (concave cases 0.18) and fails test_band_covers_the_true_date; draws
@@ -40,8 +40,7 @@ def _cases(forms, n_per_form, seed):
 
 
 @pytest.mark.slow
-def test_band_covers_the_true_date():
-    seed = int(np.random.SeedSequence().entropy % 2**32)
+def test_band_covers_the_true_date(seed):
     cases = _cases(("log_linear", "concave", "linear_c"), 40, seed)
     unflagged = cases[cases["status"].isin(cal.BANDED)]
     assert len(unflagged) >= 0.5 * len(cases), (seed, cases["status"].value_counts())
@@ -51,15 +50,14 @@ def test_band_covers_the_true_date():
     assert ok.mean() >= 0.80, (seed, concave)
 
 
-def test_statuses_are_the_contract():
-    seed = int(np.random.SeedSequence().entropy % 2**32)
+def test_statuses_are_the_contract(seed):
     cases = _cases(("log_linear",), 5, seed)
     assert set(cases["status"]) <= set(STATUSES)
 
 
-def test_log_linear_truth_with_a_strong_trend_is_backtested_as_log():
+def test_log_linear_truth_with_a_strong_trend_is_backtested_as_log(seed):
     """The backtest tells the forms apart when the trend is strong (a wrong form fails)."""
-    g = np.random.default_rng()
+    g = np.random.default_rng(seed)
     t = np.arange(13) / 12.0
     wins = 0
     for _ in range(20):
@@ -71,9 +69,9 @@ def test_log_linear_truth_with_a_strong_trend_is_backtested_as_log():
     assert wins >= 16
 
 
-def test_curvature_is_flagged_lack_of_fit():
+def test_curvature_is_flagged_lack_of_fit(seed):
     """A trend that turns down (tamping half-way) fits no form."""
-    g = np.random.default_rng()
+    g = np.random.default_rng(seed)
     dates = pd.date_range("2020-01-01", periods=12, freq="MS")
     level = np.r_[np.linspace(-1.2, -0.3, 6), np.linspace(-0.3, -1.2, 6)]
     mods = [np.exp(lv + 0.1 * g.standard_normal((200, 1))) for lv in level]
@@ -83,8 +81,8 @@ def test_curvature_is_flagged_lack_of_fit():
     assert pd.isna(row["date"]) and "no trend form fits" in row["reason"]
 
 
-def test_already_exceeded_is_decided_on_the_interval():
-    g = np.random.default_rng()
+def test_already_exceeded_is_decided_on_the_interval(seed):
+    g = np.random.default_rng(seed)
     dates = pd.date_range("2020-01-01", periods=4, freq="MS")
     # p = 0.3 at tau 2: far above 0.05 with 60 realizations; p = 0.067 (4/60) alone is not
     mods = [np.where(g.random((60, 1)) < p, 2.0, 0.5) * np.exp(0.01 * g.standard_normal((60, 1)))

@@ -285,8 +285,8 @@ SBC_SETTINGS = {"coarse_step": 0.25, "n_coarse": 5000, "interval_level": 0.9}
 
 
 @pytest.mark.slow
-def test_delta_interval_coverage_by_simulation_based_calibration(split_line):
-    """150 draws, delta ~ U[0, 2]^4, eta from held-out records, G fresh, seeds drawn here: the
+def test_delta_interval_coverage_by_simulation_based_calibration(split_line, seed):
+    """150 draws, delta ~ U[0, 2]^4, eta from held-out records, G fresh, seed from the fixture: the
     600 intervals (4 components) cover the truth at 0.80-0.97 for a nominal 0.90, and within
     +-4 standard errors of 0.90 (0.85-0.95; measured 0.91 over 400 intervals at n_coarse
     10,000). Tried breaks: the posterior from the squared likelihood (intervals too narrow)
@@ -294,7 +294,6 @@ def test_delta_interval_coverage_by_simulation_based_calibration(split_line):
     from trackuq import model_checks
 
     gm, heldout = split_line
-    seed = int(np.random.SeedSequence().entropy % 2**31)
     s = DeltaSettings.from_config(SBC_SETTINGS)
     res = model_checks.delta_sbc(gm, heldout, s, 150, seed)
     assert 0.80 <= res["coverage_all"] <= 0.97, (seed, res["coverage"])

@@ -11,8 +11,8 @@ from trackuq.local_model import DeltaSettings
 from trackuq.output_noise import OutputNoiseSettings
 
 
-def test_known_laws():
-    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+def test_known_laws(seed):
+    rng = np.random.default_rng(seed)
     b = mc.skewed_law(200_000, rng)
     truth = mc.skewed_law_skewness()
     np.testing.assert_allclose(scipy.stats.skew(b, axis=0), truth, atol=0.05)

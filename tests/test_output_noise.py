@@ -238,19 +238,18 @@ def test_selection_table_and_one_se_rule(model):
 
 
 @pytest.mark.slow
-def test_gaussian_data_at_200_pairs_selects_a_gaussian_germ():
-    """Gaussian b, nu = 200, 5 seeds drawn here: (9, 1) in >= 4 of 5 against (7..9, 2)
+def test_gaussian_data_at_200_pairs_selects_a_gaussian_germ(seed):
+    """Gaussian b, nu = 200, 5 trials of the test's seed: (9, 1) in >= 4 of 5 against (7..9, 2)
     (measured 8 of 8 at nu = 20..200, benchmarks/bench_output_noise.py --selection-power).
     Tried break: selection by the in-sample likelihood picks p = 2 in 5 of 5."""
     s = settings(**SELECTION)
-    seed = int(np.random.SeedSequence().entropy % 2**31)
     picks = [model_checks.selection_trial("gaussian", 200, s, seed, trial) for trial in range(5)]
     assert sum(r["gaussian_germ"] for r in picks) >= 4, (seed, [(r["ng"], r["p"]) for r in picks])
 
 
 @pytest.mark.slow
-def test_skewed_law_at_200_pairs_selects_p2_and_its_skewness():
-    """A known skewed law (marginal skewness 1.1-1.4, both signs), nu = 200, 2 seeds drawn here:
+def test_skewed_law_at_200_pairs_selects_p2_and_its_skewness(seed):
+    """A known skewed law (marginal skewness 1.1-1.4, both signs), nu = 200, 2 trials of the test's seed:
     p >= 2 is selected, the marginal skewness has the right sign and less than twice the truth
     in 8 of 9 marginals at least, and the
     relative error of the marginal skewness, median over the 2 x 9 marginals, is within 30 %
@@ -259,7 +258,6 @@ def test_skewed_law_at_200_pairs_selects_p2_and_its_skewness():
     off by 0.5-1.0 in the 3 data sets measured (medians 0.09-0.38 over 9 sets). Tried break:
     forcing the Gaussian germ (9, 1) fails all three."""
     s = settings(**SELECTION)
-    seed = int(np.random.SeedSequence().entropy % 2**31)
     truth = model_checks.skewed_law_skewness()
     rel = []
     for trial in range(2):
