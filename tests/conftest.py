@@ -51,7 +51,9 @@ TINY = {
         "n_inspections": 3,
         "envelope_length_m": 300.0,
     },
-    "global_model": {"energy_fraction": 0.99, "max_tau": 2},
+    # the global model reads inspections 0 and 1: a bad record at tau 2 leaves it unchanged, so a
+    # run with one (the cluster test's --keep-going step) is comparable with this one bitwise
+    "global_model": {"energy_fraction": 0.99, "max_tau": 1},
     "delta": {"n_coarse": 400, "n_refined": 1000, "coarse_step": 0.2,
               "refined_step": 0.1, "refined_half_width": 0.2},
     # adaptive: looks after 2 and 4 realizations (cap 4)

@@ -3,11 +3,12 @@
 `cluster` tests need a running SLURM cluster (`scripts/local-slurm.sh start` as root: slurmctld,
 slurmd and munge on this host); without one they are skipped with the reason. They run the tiny
 line end to end through `snakemake --profile profiles/slurm` (the executor plugin submits every
-job with sbatch) and check that every job went through the scheduler, that the results equal a
-local run's bitwise (the same three steps on both: write the line, spoil one record of a target
-and run under --keep-going, restore it and rerun the same command), that a job cancelled with
-scancel is submitted again within the run, and that the spoilt record fails only its own
-stretch's jobs.
+job with sbatch) in three steps (write the line, spoil one record of a target and run under
+--keep-going, restore it and rerun the same command) and check that every job went through the
+scheduler, that the results equal the session's uninterrupted local run of the same
+configuration (`tiny_run`) bitwise, both what the --keep-going step made and the final files,
+that a job cancelled with scancel is submitted again within the run, and that the spoilt record
+fails only its own stretch's jobs.
 """
 
 import os
@@ -29,9 +30,6 @@ from trackuq import synthetic, synthetic_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 LOCAL_SLURM = ROOT / "scripts" / "local-slurm.sh"
-
-#: The tiny line with the campaign in one chunk per train (fewer, longer cluster jobs).
-CLUSTER_TINY = {**TINY, "campaign": {**TINY["campaign"], "chunk_size": 44}}
 
 #: Settings for the single-node test cluster only: no account database, and a short first
 #: status check (the jobs last seconds, not the minutes the profile is sized for).
@@ -121,15 +119,17 @@ class Canceller(threading.Thread):
 
 
 def bad_record(config) -> tuple[str, int]:
-    """A target stretch and inspection that no synthetic campaign run reads (a bad record there
-    fails only that stretch's jobs; the campaign reads its inspections from the line)."""
+    """A target stretch and inspection that neither the global model (inspections up to
+    global_model.max_tau) nor a synthetic campaign run reads: a bad record there fails only that
+    stretch's jobs, and what the others make is the uninterrupted run's."""
     line = synthetic.SyntheticLineSettings.from_config({"seed": config["seed"], **config["synthetic"]})
     camp = synthetic_campaign.SyntheticCampaignSettings.from_config(
         {"seed": config["seed"], **config["campaign"]["synthetic"]})
     used = set(zip(*synthetic_campaign.plan_synthetic_campaign(line, camp)[["stretch_id", "tau"]]
                    .to_numpy().T))
     return next((sid, tau) for sid in reversed(config["targets"])
-                for tau in range(1, config["synthetic"]["n_inspections"]) if (sid, tau) not in used)
+                for tau in range(config["global_model"]["max_tau"] + 1,
+                                 config["synthetic"]["n_inspections"]) if (sid, tau) not in used)
 
 
 def spoil(path: Path) -> str:
@@ -147,7 +147,7 @@ def three_steps(work: Path, args: list[str], during=None) -> dict:
     """The same sequence on either executor: (1) write the line, (2) spoil one record of a
     target and run everything under --keep-going, (3) restore the record and rerun the same
     command. ``during``: a thread running alongside step 2."""
-    sid, tau = bad_record(CLUSTER_TINY)
+    sid, tau = bad_record(TINY)
     out = {"record": (sid, tau)}
     # targets first: `--configfile` takes every file name that follows it
     first = run(work, f"{RESULTS}/synthetic_line/stretches.csv", *args)
@@ -173,18 +173,9 @@ def three_steps(work: Path, args: list[str], during=None) -> dict:
 
 
 @pytest.fixture(scope="module")
-def local_run(tmp_path_factory):
-    """The same three steps on the local executor. The session's uninterrupted tiny_run is no
-    reference: the global model built while the record is spoilt leaves it out (35 of 36
-    records) and, its records marked ancient, is not rebuilt once the record is restored."""
-    work = copy_project(tmp_path_factory.mktemp("local"), CLUSTER_TINY)
-    return three_steps(work, ["--cores", "2", "--configfile", "tiny.yaml"])
-
-
-@pytest.fixture(scope="module")
 def slurm_run(slurm, tmp_path_factory):
     """The same through the SLURM profile; one running vehicle job is cancelled in step 2."""
-    work = copy_project(tmp_path_factory.mktemp("slurm"), CLUSTER_TINY)
+    work = copy_project(tmp_path_factory.mktemp("slurm"), TINY)
     canceller = Canceller(work)
     out = three_steps(work, SLURM_ARGS, during=canceller)
     out["cancelled"] = canceller.cancelled
@@ -230,13 +221,19 @@ def test_every_job_went_through_the_scheduler(slurm_run):
 
 @pytest.mark.cluster
 @pytest.mark.slow
-def test_results_equal_the_local_run_bitwise(slurm_run, local_run):
-    for step in ("after_keep_going", "final"):
-        ours, theirs = slurm_run[step], local_run[step]
-        assert sorted(ours) == sorted(theirs), f"{step}: not the same files as the local run"
-        different = [k for k in ours if ours[k] != theirs[k]]
-        assert not different, f"{step}: files differ from the local run: {different[:10]}"
-    assert len(slurm_run["final"]) > 150
+def test_results_equal_the_local_run_bitwise(slurm_run, tiny_digest):
+    """The local reference is the session's uninterrupted run of the same configuration."""
+    final, partial = slurm_run["final"], slurm_run["after_keep_going"]
+    assert sorted(final) == sorted(tiny_digest), (
+        sorted(set(final) ^ set(tiny_digest))[:10], "not the same files as the local run")
+    different = [k for k in final if final[k] != tiny_digest[k]]
+    assert not different, f"files differ from the local run: {different[:10]}"
+    # what the --keep-going step made (with one record spoilt) is the local run's, bitwise;
+    # which files it could not make is checked in test_bad_record_fails_only_its_stretch
+    assert set(partial) < set(tiny_digest), sorted(set(partial) - set(tiny_digest))[:10]
+    different = [k for k in partial if partial[k] != tiny_digest[k]]
+    assert not different, f"--keep-going step: files differ from the local run: {different[:10]}"
+    assert len(final) > 150
     assert slurm_run["resumed"].returncode == 0, output(slurm_run["resumed"])[-4000:]
 
 
@@ -266,7 +263,7 @@ NEEDS_EVERY_RECORD = {"maintenance_ranking.csv", "summary.html",
 @pytest.mark.slow
 def test_bad_record_fails_only_its_stretch(slurm_run):
     sid, tau = slurm_run["record"]
-    other = next(s for s in CLUSTER_TINY["targets"] if s != sid)
+    other = next(s for s in TINY["targets"] if s != sid)
     proc = slurm_run["keep_going"]
     assert proc.returncode != 0
     log = output(proc)
@@ -279,9 +276,14 @@ def test_bad_record_fails_only_its_stretch(slurm_run):
     assert f"stretches/{sid}/evolution/forecast.csv" in missing
     strays = {f for f in missing if not f.startswith(f"stretches/{sid}/")} - NEEDS_EVERY_RECORD
     assert not strays, f"outputs of other stretches failed with {sid}'s bad record: {strays}"
+    assert NEEDS_EVERY_RECORD <= missing, NEEDS_EVERY_RECORD - missing
     # the spoilt stretch's other inspections and the other stretch went to the end
-    assert f"stretches/{sid}/tau_0/c_mod.csv" in slurm_run["after_keep_going"]
-    assert f"stretches/{other}/evolution/forecast.csv" in slurm_run["after_keep_going"]
+    made = set(slurm_run["after_keep_going"])
+    earlier = tuple(f"stretches/{sid}/{d}tau_{t}/" for t in range(tau) for d in ("", "figures/"))
+    others = {f for f in slurm_run["final"] if f.startswith(earlier)}
+    assert others and others <= made, sorted(others - made)
+    assert f"stretches/{sid}/delta.json" in made  # delta is identified at tau 0
+    assert f"stretches/{other}/evolution/forecast.csv" in made
     # restored, the same command finished the rest
     assert "maintenance_ranking.csv" in slurm_run["final"]
 

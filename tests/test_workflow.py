@@ -30,8 +30,8 @@ from conftest import RESULTS, TINY, copy_project, digest, planned_jobs, snakemak
 def test_outputs_consistent(tiny_run):
     res = tiny_run / "results" / "synthetic"
     summary = json.loads((res / "global_model/summary.json").read_text())
-    assert summary["n_records"] == 12 * 3
-    assert 1 <= summary["n_eta"] <= 36
+    assert summary["n_records"] == 12 * 2  # inspections 0 and 1 (global_model.max_tau)
+    assert 1 <= summary["n_eta"] <= 24
     for sid in TINY["targets"]:
         d = res / "stretches" / sid
         delta = json.loads((d / "delta.json").read_text())
