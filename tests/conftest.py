@@ -105,6 +105,17 @@ def planned_jobs(workdir, *args, config="tiny.yaml") -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["rule", "wildcards"])
 
 
+def spoil(path: Path) -> str:
+    """Replace one vertical_mm value by text; return the original file."""
+    saved = path.read_text()
+    rows = saved.splitlines()
+    cells = rows[20].split(",")
+    cells[2] = "oops"  # vertical_mm
+    rows[20] = ",".join(cells)
+    path.write_text("\n".join(rows) + "\n")
+    return saved
+
+
 #: the results folder of the embedded synthetic line (results/<data set>)
 RESULTS = "results/synthetic"
 
@@ -150,3 +161,24 @@ def tiny_report(tiny_run):
     return tiny_run / RESULTS / "report.html", proc
 
 
+def pytest_collection_modifyitems(config, items):
+    """The cluster tests last: their SLURM run starts with the session and runs beside the
+    other tests (``slurm_background``), so they wait for it at the end rather than at once."""
+    items.sort(key=lambda item: item.get_closest_marker("cluster") is not None)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def slurm_background(request, tmp_path_factory):
+    """The cluster tests' SLURM run (tests/cluster_run.py), started with the first test when a
+    cluster test is collected and a cluster takes jobs; None otherwise (the cluster tests then
+    skip with the reason). Stopped, its SLURM jobs cancelled, if the session ends first."""
+    import cluster_run
+
+    wanted = any(item.get_closest_marker("cluster") for item in request.session.items)
+    if not wanted or cluster_run.cluster_unavailable():
+        yield None
+        return
+    background = cluster_run.start(tmp_path_factory)
+    yield background
+    if background.is_alive():
+        background.abort()

@@ -11,64 +11,26 @@ that a job cancelled with scancel is submitted again within the run, and that th
 fails only its own stretch's jobs.
 """
 
-import os
 import re
 import resource
-import shutil
 import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
-from conftest import RESULTS, TINY, copy_project, digest, planned_jobs
-
-from trackuq import synthetic, synthetic_campaign
+from cluster_run import SUBMITTED, cluster_unavailable
+from conftest import RESULTS, TINY, copy_project, planned_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 LOCAL_SLURM = ROOT / "scripts" / "local-slurm.sh"
-
-#: Settings for the single-node test cluster only: no account database, and a short first
-#: status check (the jobs last seconds, not the minutes the profile is sized for).
-SLURM_ARGS = [
-    "--profile", "profiles/slurm", "--configfile", "tiny.yaml",
-    "--slurm-no-account", "--slurm-init-seconds-before-status-checks", "3",
-    "--slurm-keep-successful-logs",
-]
-
-SUBMITTED = re.compile(r"^Job (\S+) has been submitted with SLURM jobid (\d+) \(log: (\S+)\)\.$",
-                       re.M)
-
-
-def cluster_unavailable() -> str | None:
-    """Why no SLURM cluster can take jobs here, or None when one can."""
-    reason = os.environ.get("TRACKUQ_CLUSTER_UNAVAILABLE")
-    if reason:
-        return reason
-    if shutil.which("sbatch") is None or shutil.which("squeue") is None:
-        return "SLURM is not installed (as root: scripts/local-slurm.sh start)"
-    out = subprocess.run(["sinfo", "--noheader", "--format=%T"], capture_output=True, text=True,
-                         timeout=30)
-    states = out.stdout.split()
-    if out.returncode != 0 or not any(s.startswith(("idle", "mixed", "alloc")) for s in states):
-        return (f"no SLURM node takes jobs (sinfo: {(out.stdout + out.stderr).strip()[:200]!r}); "
-                "as root: scripts/local-slurm.sh start")
-    return None
-
 
 @pytest.fixture(scope="module")
 def slurm():
     reason = cluster_unavailable()
     if reason:
         pytest.skip(f"SLURM cluster not available: {reason}")
-
-
-def run(workdir, *args, timeout=1500):
-    cmd = [sys.executable, "-m", "snakemake", *args]
-    return subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, timeout=timeout)
 
 
 def squeue_jobs() -> pd.DataFrame:
@@ -78,109 +40,11 @@ def squeue_jobs() -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["slurm_id", "name", "comment", "state"])
 
 
-class Canceller(threading.Thread):
-    """Cancel (scancel) the first vehicle chunk job of a run once it has run for a while; only
-    jobs submitted from ``workdir`` (the cluster may run other users' jobs)."""
-
-    def __init__(self, workdir: Path, after_s: float = 4.0):
-        super().__init__(daemon=True)
-        self.workdir = str(Path(workdir).resolve())
-        self.after_s, self.cancelled, self.stop = after_s, None, threading.Event()
-
-    @staticmethod
-    def state_of(slurm_id: str, wait_s: float = 60.0) -> str:
-        """The job's state once the controller has cancelled it (or the last one seen)."""
-        t0, state = time.time(), ""
-        while time.time() - t0 < wait_s:
-            state = subprocess.run(["squeue", "--noheader", "--states=all", "--format=%T",
-                                    "--jobs", slurm_id], capture_output=True, text=True).stdout.strip()
-            if state == "CANCELLED":
-                break
-            time.sleep(1.0)
-        return state
-
-    def run(self):
-        seen = {}
-        while not self.stop.is_set() and self.cancelled is None:
-            out = subprocess.run(["squeue", "--noheader", "--states=RUNNING",
-                                  "--format=%i|%Z|%k"], capture_output=True, text=True).stdout
-            for line in out.splitlines():
-                slurm_id, workdir, comment = line.strip().split("|", 2)
-                if workdir.rstrip("/") != self.workdir:
-                    continue
-                if "chunk" not in comment and "run_vehicle" not in comment:
-                    continue
-                seen.setdefault(slurm_id, time.time())
-                if time.time() - seen[slurm_id] >= self.after_s:
-                    subprocess.run(["scancel", slurm_id], check=True)
-                    self.cancelled = (slurm_id, comment, self.state_of(slurm_id))
-                    break
-            self.stop.wait(1.0)
-
-
-def bad_record(config) -> tuple[str, int]:
-    """A target stretch and inspection that neither the global model (inspections up to
-    global_model.max_tau) nor a synthetic campaign run reads: a bad record there fails only that
-    stretch's jobs, and what the others make is the uninterrupted run's."""
-    line = synthetic.SyntheticLineSettings.from_config({"seed": config["seed"], **config["synthetic"]})
-    camp = synthetic_campaign.SyntheticCampaignSettings.from_config(
-        {"seed": config["seed"], **config["campaign"]["synthetic"]})
-    used = set(zip(*synthetic_campaign.plan_synthetic_campaign(line, camp)[["stretch_id", "tau"]]
-                   .to_numpy().T))
-    return next((sid, tau) for sid in reversed(config["targets"])
-                for tau in range(config["global_model"]["max_tau"] + 1,
-                                 config["synthetic"]["n_inspections"]) if (sid, tau) not in used)
-
-
-def spoil(path: Path) -> str:
-    """Replace one vertical_mm value by text; return the original file."""
-    saved = path.read_text()
-    rows = saved.splitlines()
-    cells = rows[20].split(",")
-    cells[2] = "oops"  # vertical_mm
-    rows[20] = ",".join(cells)
-    path.write_text("\n".join(rows) + "\n")
-    return saved
-
-
-def three_steps(work: Path, args: list[str], during=None) -> dict:
-    """The same sequence on either executor: (1) write the line, (2) spoil one record of a
-    target and run everything under --keep-going, (3) restore the record and rerun the same
-    command. ``during``: a thread running alongside step 2."""
-    sid, tau = bad_record(TINY)
-    out = {"record": (sid, tau)}
-    # targets first: `--configfile` takes every file name that follows it
-    first = run(work, f"{RESULTS}/synthetic_line/stretches.csv", *args)
-    assert first.returncode == 0, first.stderr[-4000:]
-    record = work / f"{RESULTS}/synthetic_line/measurements/{sid}/tau_{tau}.csv"
-    saved = spoil(record)
-    if during is not None:
-        during.start()
-    try:
-        out["keep_going"] = run(work, "--keep-going", *args)
-    finally:
-        if during is not None:
-            during.stop.set()
-            during.join(timeout=30)
-    out["after_keep_going"] = digest(work)
-    out["missing_log"] = (work / f"{RESULTS}/logs/project_measurement/{sid}_tau{tau}.log").read_text()
-    record.write_text(saved)
-    out["resumed"] = run(work, *args)
-    out["final"] = digest(work)
-    for step in ("keep_going", "resumed"):
-        (work / f"{step}.out").write_text(out[step].stdout + out[step].stderr)
-    return out
-
-
 @pytest.fixture(scope="module")
-def slurm_run(slurm, tmp_path_factory):
-    """The same through the SLURM profile; one running vehicle job is cancelled in step 2."""
-    work = copy_project(tmp_path_factory.mktemp("slurm"), TINY)
-    canceller = Canceller(work)
-    out = three_steps(work, SLURM_ARGS, during=canceller)
-    out["cancelled"] = canceller.cancelled
-    out["work"] = work
-    return out
+def slurm_run(slurm, slurm_background):
+    """The three steps through the SLURM profile, one running vehicle job cancelled in step 2:
+    started with the session (conftest), waited for here."""
+    return slurm_background.result()
 
 
 def output(proc) -> str:
@@ -228,11 +92,14 @@ def test_results_equal_the_local_run_bitwise(slurm_run, tiny_digest):
         sorted(set(final) ^ set(tiny_digest))[:10], "not the same files as the local run")
     different = [k for k in final if final[k] != tiny_digest[k]]
     assert not different, f"files differ from the local run: {different[:10]}"
-    # what the --keep-going step made (with one record spoilt) is the local run's, bitwise;
-    # which files it could not make is checked in test_bad_record_fails_only_its_stretch
+    # what the --keep-going step made (with one record spoilt) is the local run's, bitwise, but
+    # the spoilt record itself and the data check's report, which names it; which files that
+    # step could not make is checked in test_bad_record_fails_only_its_stretch
     assert set(partial) < set(tiny_digest), sorted(set(partial) - set(tiny_digest))[:10]
+    sid, tau = slurm_run["record"]
+    spoilt = {f"synthetic_line/measurements/{sid}/tau_{tau}.csv", "data_check.json"}
     different = [k for k in partial if partial[k] != tiny_digest[k]]
-    assert not different, f"--keep-going step: files differ from the local run: {different[:10]}"
+    assert set(different) == spoilt, f"--keep-going step: files differ from the local run: {different}"
     assert len(final) > 150
     assert slurm_run["resumed"].returncode == 0, output(slurm_run["resumed"])[-4000:]
 

@@ -22,7 +22,7 @@ import yaml
 
 from trackuq.indicators import INDICATOR_LABELS
 
-from conftest import RESULTS, TINY, copy_project, digest, planned_jobs, snakemake
+from conftest import RESULTS, TINY, copy_project, digest, planned_jobs, snakemake, spoil
 
 
 @pytest.mark.workflow
@@ -199,53 +199,6 @@ def test_results_bitwise_reproducible_after_a_stop(tiny_run, tiny_digest, tmp_pa
     assert not different, f"files differ from the uninterrupted run: {different[:10]}"
 
 
-@pytest.fixture(scope="module")
-def user_line(tiny_run, tmp_path_factory):
-    """The tiny line as a user's data folder, with one bad file on target S0008."""
-    work = copy_project(tmp_path_factory.mktemp("user"), {**TINY, "data_dir": "line"})
-    shutil.copytree(tiny_run / "results/synthetic/synthetic_line", work / "line")
-    bad = work / "line/measurements/S0008/tau_1.csv"
-    lines = bad.read_text().splitlines()
-    cells = lines[20].split(",")
-    cells[2] = "oops"  # vertical_mm
-    lines[20] = ",".join(cells)
-    bad.write_text("\n".join(lines) + "\n")
-    out = snakemake(work, "--keep-going", check=False)
-    return work, out
-
-
-@pytest.mark.workflow
-@pytest.mark.slow
-def test_bad_file_fails_only_its_stretch(user_line):
-    work, out = user_line
-    assert out.returncode != 0
-    res = work / "results" / "line"
-    assert (res / "stretches/S0003/evolution/forecast.csv").is_file()
-    assert not (res / "stretches/S0008/evolution/forecast.csv").exists()
-    log = (res / "logs/project_measurement/S0008_tau1.log").read_text()
-    assert "tau_1.csv" in log and "vertical_mm" in log and "not a finite number" in log
-
-
-@pytest.mark.workflow
-@pytest.mark.slow
-def test_new_inspection_runs_only_its_jobs(user_line):
-    work, _ = user_line
-    line = work / "line"
-    insp = pd.read_csv(line / "inspections.csv")
-    insp.loc[len(insp)] = [3, "2014-09-01"]
-    insp.to_csv(line / "inspections.csv", index=False)
-    src = pd.read_csv(line / "measurements/S0003/tau_2.csv")
-    src["vertical_mm"] *= 1.1
-    src.to_csv(line / "measurements/S0003/tau_3.csv", index=False)
-    jobs = planned_jobs(work)
-    s3 = jobs[jobs["wildcards"].str.contains("S0003")]
-    per_tau = s3[s3["wildcards"].str.contains("tau=")]
-    assert set(per_tau["wildcards"].str.extract(r"tau=(\d+)")[0]) == {"3"}
-    assert {"evolve_indicators", "plot_evolution"} <= set(s3["rule"])
-    assert not {"build_global_model", "search_delta_coarse", "identify_output_noise",
-                "simulate_campaign"} & set(jobs["rule"])
-
-
 @pytest.mark.workflow
 def test_slurm_profile_dry_run(tmp_path):
     work = copy_project(tmp_path, TINY)
@@ -271,9 +224,12 @@ def test_unknown_target_is_named(tmp_path):
 
 # ----------------------------------------------------------------------------- a user's own line
 # S0008: its local model is random (delta_opt > 0 on gauge at this size); S0003's is deterministic
-# (delta_opt = 0), whose zero spread the forecast refuses without output noise to spread it.
-OWN = {**TINY, "targets": ["S0008"], "data_dir": "ownline",
+# (delta_opt = 0): without output noise its forecast has no spread, which it warns about.
+OWN = {**TINY, "targets": ["S0003", "S0008"], "data_dir": "ownline",
        "local_model": {"n_realizations": 2, "chunk_size": 2}}
+#: The own line's bad file under --keep-going: an inspection the global model does not read
+#: (global_model.max_tau), so mending it reruns only that stretch's jobs.
+BAD = ("S0003", 2)
 
 
 def own_line_copy(tiny_run, name="ownline"):
@@ -301,30 +257,82 @@ def test_own_line_without_campaign_plans_no_campaign_rule(tiny_run):
 
 @pytest.fixture(scope="module")
 def own_run(tiny_run):
-    """A tiny real run of the own line (no campaign) in the synthetic run's folder."""
-    own_line_copy(tiny_run)
+    """A tiny real run of the own line (no campaign) in the synthetic run's folder, as a user
+    meets it: first under --keep-going with one bad file (what that run made is kept), then,
+    the file mended, the same command again."""
+    line = own_line_copy(tiny_run)
     (tiny_run / "own.yaml").write_text(yaml.safe_dump(OWN))
+    sid, tau = BAD
+    bad = line / f"measurements/{sid}/tau_{tau}.csv"
+    saved = spoil(bad)
+    keep_going = snakemake(tiny_run, "--keep-going", check=False, config="own.yaml")
+    res = tiny_run / "results" / "ownline"
+    made = {str(p.relative_to(res)) for p in res.rglob("*") if p.is_file()}
+    log = (res / f"logs/project_measurement/{sid}_tau{tau}.log").read_text()
+    bad.write_text(saved)
     snakemake(tiny_run, config="own.yaml")
-    return tiny_run / "results" / "ownline"
+    return {"res": res, "keep_going": keep_going, "made": made, "bad_log": log}
+
+
+@pytest.mark.workflow
+@pytest.mark.slow
+def test_bad_file_fails_only_its_stretch(own_run):
+    sid, tau = BAD
+    assert own_run["keep_going"].returncode != 0
+    made = own_run["made"]
+    assert f"stretches/{sid}/tau_{tau}/c_sim.csv" not in made
+    assert f"stretches/{sid}/evolution/forecast.csv" not in made
+    assert "maintenance_ranking.csv" not in made  # it needs every target
+    # the bad file's other inspections and the other stretch went to the end
+    assert {f"stretches/{sid}/tau_{t}/c_mod.csv" for t in range(tau)} <= made
+    assert "stretches/S0008/evolution/forecast.csv" in made
+    log = own_run["bad_log"]
+    assert f"tau_{tau}.csv" in log and "vertical_mm" in log and "not a finite number" in log
 
 
 @pytest.mark.workflow
 @pytest.mark.slow
 def test_own_line_without_campaign_runs_on_c_sim(own_run):
-    ranking = pd.read_csv(own_run / "maintenance_ranking.csv")
-    assert list(ranking["stretch_id"]) == ["S0008"]
+    res = own_run["res"]
+    ranking = pd.read_csv(res / "maintenance_ranking.csv")
+    assert sorted(ranking["stretch_id"]) == ["S0003", "S0008"]
     cols = [f"c{j}" for j in range(1, 10)]
-    for tau in range(3):
-        sim = pd.read_csv(own_run / f"stretches/S0008/tau_{tau}/c_sim.csv")
-        mod = pd.read_csv(own_run / f"stretches/S0008/tau_{tau}/c_mod.csv")
-        assert set(mod["noise_model"]) == {"none"}
-        np.testing.assert_array_equal(mod[cols].to_numpy(), sim[cols].to_numpy())
-    page = (own_run / "summary.html").read_text()
+    for sid in OWN["targets"]:
+        for tau in range(3):
+            sim = pd.read_csv(res / f"stretches/{sid}/tau_{tau}/c_sim.csv")
+            mod = pd.read_csv(res / f"stretches/{sid}/tau_{tau}/c_mod.csv")
+            assert set(mod["noise_model"]) == {"none"}
+            np.testing.assert_array_equal(mod[cols].to_numpy(), sim[cols].to_numpy())
+    page = (res / "summary.html").read_text()
     first = page[:page.index("How it was computed") if "How it was computed" in page else None]
     assert page.index("The answer") < page.index("Read before acting") < page.index("Global model")
     assert "No model-error output noise was applied" in first
     assert "no campaign" in first
-    assert not (own_run / "campaign").exists() and not (own_run / "output_noise").exists()
+    assert not (res / "campaign").exists() and not (res / "output_noise").exists()
+
+
+@pytest.mark.workflow
+@pytest.mark.slow
+def test_new_inspection_runs_only_its_jobs(own_run, tiny_run, tmp_path):
+    """A user adds an inspection to a stretch of the finished own line (in a copy of the
+    project folder): only that inspection's jobs and what gathers the stretch's inspections
+    are planned, not the line-level model or the stretch's delta."""
+    work = tmp_path / "project"
+    shutil.copytree(tiny_run, work, symlinks=True)  # with its time stamps and Snakemake's records
+    line = work / "ownline"
+    insp = pd.read_csv(line / "inspections.csv")
+    insp.loc[len(insp)] = [3, "2014-09-01"]
+    insp.to_csv(line / "inspections.csv", index=False)
+    src = pd.read_csv(line / "measurements/S0003/tau_2.csv")
+    src["vertical_mm"] *= 1.1
+    src.to_csv(line / "measurements/S0003/tau_3.csv", index=False)
+    jobs = planned_jobs(work, config="own.yaml")
+    s3 = jobs[jobs["wildcards"].str.contains("S0003")]
+    per_tau = s3[s3["wildcards"].str.contains("tau=")]
+    assert set(per_tau["wildcards"].str.extract(r"tau=(\d+)")[0]) == {"3"}
+    assert {"run_vehicle", "evolve_indicators", "plot_evolution"} <= set(s3["rule"])
+    assert not {"build_global_model", "search_delta_coarse", "search_delta_refined"} & set(
+        jobs["rule"])
 
 
 @pytest.mark.workflow
@@ -336,9 +344,9 @@ def test_data_sets_never_share_results(tiny_run, own_run):
     assert planned_jobs(tiny_run, config="own.yaml").empty
     synthetic = {p.relative_to(tiny_run / "results/synthetic")
                  for p in (tiny_run / "results/synthetic").rglob("*") if p.is_file()}
-    own = {p.relative_to(own_run) for p in own_run.rglob("*") if p.is_file()}
+    own = {p.relative_to(own_run["res"]) for p in own_run["res"].rglob("*") if p.is_file()}
     assert own and synthetic
-    assert json.loads((own_run / "data_check.json").read_text())["data_dir"] == "ownline"
+    assert json.loads((own_run["res"] / "data_check.json").read_text())["data_dir"] == "ownline"
     # the same results folder for another data folder is refused
     (tiny_run / "clash.yaml").write_text(yaml.safe_dump({**OWN, "results_dir": "results/synthetic"}))
     out = snakemake(tiny_run, "-n", check=False, config="clash.yaml")
