@@ -6,9 +6,12 @@ modes cost: the cone law against the real profiles (two-point contact), the rigi
 against the flexible one, and the spin solve against the nominal spin (kernel only).
 
     python benchmarks/bench_vehicle.py [--length 500] [--seeds 2] [--no-duplex] [--quick]
-                                       [--no-breakdown] [--contractivity 0.5]
+                                       [--no-breakdown] [--contractivity 0.5] [--repeat 3]
 
-CPU time is time.process_time() of this process; wall times depend on the machine's load.
+CPU time is time.process_time() of this process; wall times depend on the machine's load. On a
+shared host the CPU time of the same run varies too (measured: 2.1 to 4.7 CPU-s for one run
+within minutes, a right-hand side 43 to 67 us), so each run is repeated (``--repeat``, default
+3; the runs are deterministic) and the least CPU time is reported, with the largest over it.
 Each case also prints the solver's work (Newton right-hand sides and Jacobians per step) and, for
 the first consist, where the time goes on German high-interference track and the synthetic
 stretch (cProfile of one run, which inflates the Python parts somewhat): Exudyn's C++
@@ -53,14 +56,23 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+#: how many times timed_run repeats a run (set from --repeat)
+REPEAT = 3
+
+
 def timed_run(sim, irr):
-    n0 = sim.model.n_rhs.copy()
-    c0 = time.process_time()
-    raw = sim.run(irr)
-    cpu = time.process_time() - c0
+    """The run repeated REPEAT times: its result, the least CPU time, and the step control's
+    record with the solver's work of one run and the largest CPU time over the least."""
+    cpus = []
+    for _ in range(REPEAT):
+        n0 = sim.model.n_rhs.copy()
+        c0 = time.process_time()
+        raw = sim.run(irr)
+        cpus.append(time.process_time() - c0)
+        work = sim.model.n_rhs - n0
     ctl = raw.info.get("step_control", {})
-    ctl = dict(ctl, work=sim.model.n_rhs - n0)
-    return raw, cpu, ctl
+    ctl = dict(ctl, work=work, spread=max(cpus) / min(cpus))
+    return raw, min(cpus), ctl
 
 
 def report(label, raw, cpu, ctl, t_end):
@@ -72,7 +84,8 @@ def report(label, raw, cpu, ctl, t_end):
           f"(steps {ctl.get('steps_s')}, trigger: {ctl.get('trigger') or 'none'}"
           f"{f'; rerun {rerun:.1f} CPU-s' if rerun else ''}); {rhs / max(steps, 1):.1f} RHS and "
           f"{jac / max(steps, 1):.2f} Jacobians per step; max Y/Q {raw.max_YQ:.2f}; "
-          f"peak RSS {rss_mb():.0f} MB", flush=True)
+          f"peak RSS {rss_mb():.0f} MB; least of {REPEAT}, largest x{ctl.get('spread', 1):.2f}",
+          flush=True)
 
 
 def breakdown(label, sim, irr) -> None:
@@ -148,7 +161,11 @@ def main() -> None:
     ap.add_argument("--no-breakdown", action="store_true", help="skip the profiled runs")
     ap.add_argument("--contractivity", type=float, default=None,
                     help="override newton_contractivity (0.5: Exudyn's default)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs per case; the least CPU time is reported (shared hosts)")
     args = ap.parse_args()
+    global REPEAT
+    REPEAT = max(1, args.repeat)
     L = args.length
     seeds = range(1, (1 if args.quick else args.seeds) + 1)
     consists = [("default 4-car", DEFAULT)]
