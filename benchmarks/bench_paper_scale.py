@@ -6,8 +6,10 @@ Measured here, on the realizations a finished run wrote (default: `results/` of
   * per job (chunk): interpreter start-up, the imports of a vehicle job (Snakemake's script
     preamble, then trackuq, Exudyn, numba, scipy), and on a cluster the two Snakemake starts of
     the SLURM job step (sbatch -> snakemake -> srun -> snakemake: each imports Snakemake and
-    parses the workflow); the train model build (TrainSimulator, numba cache load, curve settling);
-  * per realization: the rail tables and the band limit, the integration split into the lead-in
+    parses the workflow); the train model build (as run_vehicle.py builds it: numba cache load,
+    curve settling);
+  * per realization: the track rebuilt from its coordinates, the integration (the rail tables
+    and the band limit inside it) split into the lead-in
     (before wheelset 1 reaches the stretch) and the rest, and inside the integration the
     contact kernel (numba), the Python glue of Exudyn's user functions, the per-step Python
     hooks (rail quadratics, curve loads, output sampling) and Exudyn's integrator (Newton
@@ -47,7 +49,7 @@ from exudyn.utilities import RigidBodyInertia
 
 from trackuq import global_model, local_model, measurements, monte_carlo
 from trackuq.indicators import IndicatorSettings, compute_indicators
-from trackuq.vehicle import TrainSimulator, load_vehicle
+from trackuq.vehicle import load_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What a vehicle job's script imports (workflow/scripts/run_vehicle.py), after the preamble
@@ -55,7 +57,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PREAMBLE = "import pickle; from snakemake.logging import logger; from snakemake.iocontainers import Snakemake"
 JOB_IMPORTS = ("from trackuq import global_model, local_model, measurements, monte_carlo; "
                "from trackuq.indicators import IndicatorSettings; "
-               "from trackuq.vehicle import TrainSimulator, load_vehicle; "
+               "from trackuq.vehicle import load_vehicle; "
                "from trackuq.workflow import run_logged")
 N_INSPECTIONS = 13
 
@@ -89,12 +91,10 @@ def kernel_cpu_per_call(model, n: int = 3000) -> float:
     """CPU-s of one call of the contact kernel at the model's current state."""
     q = np.asarray(model.mbs.systemData.GetODE2Coordinates())[model.ltg]
     qt = np.asarray(model.mbs.systemData.GetODE2Coordinates_t())[model.ltg]
-    args = (model.refx, model.refz, model.coef, model.prm, model.delta0, model.geo, model.kappa,
-            model.ext, model.gen, model.wheel)
-    model._kern(q, qt, *args)
+    model._kern(q, qt, *model._args)
     c0 = time.process_time()
     for _ in range(n):
-        model._kern(q, qt, *args)
+        model._kern(q, qt, *model._args)
     return (time.process_time() - c0) / n
 
 
@@ -138,11 +138,10 @@ def crossing_cpu_per_call(n_bodies: int = 10, steps: int = 4000, h: float = 2.5e
 
 def instrumented_run(sim, track) -> dict:
     """One realization with the model's three Python user functions (contact forces, pre-step,
-    post-step) wrapped in CPU timers; the wrappers' own cost per call is measured and taken off."""
+    post-step) wrapped in CPU timers (the bumpstops' user function counts with the integrator); the wrappers' own cost per call is measured and taken off."""
     m = sim.model
     mbs = m.mbs
-    idx = next(i for i in range(mbs.systemData.NumberOfObjects())
-               if mbs.GetObject(i)["objectType"] == "GenericODE2")
+    idx = m.contact_object
     force = mbs.GetObject(idx)["forceUserFunction"]["function"]
     pre, post = m._pre_step, m._post_step
     acc = {"force": 0, "pre": 0, "post": 0, "calls": 0}
@@ -243,23 +242,26 @@ def main() -> None:
     row = measurements.read_stretches(res / "synthetic_line/stretches.csv").loc[sid]
     design = monte_carlo.track_design(row, gm.length_m)
     veh = load_vehicle(str(ROOT / base["vehicle"]["file"]))
+    ind_settings = IndicatorSettings.from_config(base["indicators"])
+    minw = base["vehicle"].get("min_wavelength_m", monte_carlo.MIN_WAVELENGTH_M)
     c0 = time.process_time()
-    sim = TrainSimulator(veh, design, step_m=gm.step_m, speed_kmh=base["vehicle"]["speed_kmh"])
+    # as a vehicle job builds it (workflow/scripts/run_vehicle.py): the band limit and the step
+    # control's figures inside the simulator
+    sim = monte_carlo.make_simulator(veh, design, gm.step_m, base["vehicle"]["speed_kmh"], minw,
+                                     ind_settings)
     build = time.process_time() - c0
     print(f"  train model build ({design.curvature_class})     {build:6.2f} CPU-s")
 
     # ---- per realization
-    ind_settings = IndicatorSettings.from_config(base["indicators"])
-    minw = base["vehicle"].get("min_wavelength_m", monte_carlo.MIN_WAVELENGTH_M)
     t_lead = -sim.s_front0 / sim.V
     parts = {k: [] for k in ("prepare", "run", "indicators", "lead_in")}
     probes, statuses = [], []
     for tau in taus:
-        coords, start = local_model.load_samples(
-            res / f"stretches/{sid}/tau_{tau}/local_samples/chunk_0.h5")
+        coords = local_model.load_local_samples(
+            res / f"stretches/{sid}/tau_{tau}/local_samples/chunk_0.h5")["coords"]
         for i in range(min(args.per_tau, len(coords))):
             c0 = time.process_time()
-            track = monte_carlo.band_limit(local_model.rebuild_track(gm, coords[i]), gm.step_m, minw)
+            track = local_model.rebuild_track(gm, coords[i])
             c1 = time.process_time()
             raw = sim.run(track)
             c2 = time.process_time()
@@ -295,7 +297,7 @@ def main() -> None:
     print(f"\nper realization ({len(statuses)} timed: {pd.Series(statuses).value_counts().to_dict()}; "
           f"{t_end:.2f} s simulated at h = {sim.h:g} s: {p['n_steps']:.0f} steps, "
           f"{p['n_rhs']:.0f} contact-force evaluations)")
-    print(f"  track rebuild + band limit           {mean['prepare']:6.3f} CPU-s")
+    print(f"  track rebuild from the coordinates   {mean['prepare']:6.3f} CPU-s")
     print(f"  train run                            {mean['run']:6.3f} CPU-s "
           f"({mean['run'] / t_end:.3f} CPU-s per simulated s)")
     print(f"    of which the lead-in ({t_lead:.2f} s of {t_end:.2f} s) {mean['lead_in']:6.3f} CPU-s "
@@ -336,6 +338,7 @@ def line_cost(res, gm, veh, base, job, smk, cores, cluster) -> None:
     """The whole line at paper size: one stretch per class timed on its recorded geometry."""
     stretches = measurements.read_stretches(res / "synthetic_line/stretches.csv")
     minw = base["vehicle"].get("min_wavelength_m", monte_carlo.MIN_WAVELENGTH_M)
+    ind_settings = IndicatorSettings.from_config(base["indicators"])
     n = cluster["local_model"]["n_realizations"]
     chunk = cluster["local_model"]["chunk_size"]
     print(f"\nwhole line ({len(stretches)} stretches), one stretch per class on its tau 0 record")
@@ -344,10 +347,11 @@ def line_cost(res, gm, veh, base, job, smk, cores, cluster) -> None:
         sid = stretches.index[stretches["curvature_class"] == cls][0]
         design = monte_carlo.track_design(stretches.loc[sid], gm.length_m)
         c0 = time.process_time()
-        sim = TrainSimulator(veh, design, step_m=gm.step_m, speed_kmh=base["vehicle"]["speed_kmh"])
+        sim = monte_carlo.make_simulator(veh, design, gm.step_m, base["vehicle"]["speed_kmh"],
+                                         minw, ind_settings)
         build = time.process_time() - c0
-        x = measurements.read_measurement(res / f"synthetic_line/measurements/{sid}/tau_0.csv")
-        track = monte_carlo.band_limit(x, gm.step_m, minw)
+        track = measurements.read_measurement(
+            res / f"synthetic_line/measurements/{sid}/tau_0.csv")  # band-limited by the simulator
         sim.run(track)                                  # first run: allocations
         c0 = time.process_time()
         raw = sim.run(track)

@@ -365,8 +365,9 @@ class TrainModel:
         self._kern = kern
         kern(np.zeros(n_q), np.zeros(n_q), *args)        # compile / load cache
         jac(np.zeros(n_q), np.zeros(n_q), *args, 1.0, 1.0, jac_out)
-        mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force_uf,
-                                        jacobianUserFunction=jacobian_uf))
+        #: the wheel-rail contact's object (its force user function calls the kernel)
+        self.contact_object = mbs.AddObject(ObjectGenericODE2(
+            nodeNumbers=nodes, forceUserFunction=force_uf, jacobianUserFunction=jacobian_uf))
         #: zones whose contact angle exceeds 45 deg somewhere: flange zones (contact events)
         self.flange_zones = np.flatnonzero(np.degrees(self.tab[:, 1, :]).max(axis=1) > 45.0)
 
