@@ -11,8 +11,8 @@ relative displacement of the two points is linear in the bodies' coordinates
 and an element's force on body A is f = K3 (d - offset) + C3 d' (minus that on B), its generalized
 forces -L^T f. Summed over the elements of each pair of bodies this is K q + D q' = f_static:
 one Exudyn ObjectGenericODE2 per pair with constant sparse matrices, evaluated and
-differentiated in C++ without a per-element marker evaluation (the connectors it replaces were ~45 % of every right-hand side and
-~60 % of every Jacobian of the articulated train).
+differentiated in C++ without a per-element marker evaluation (the connectors they replace were
+~45 % of every right-hand side and ~60 % of every Jacobian of the articulated train).
 
 Kept from the exact connectors, to first order: the lever arms rotating with the bodies under the
 static preloads (geometric stiffness [f0]x[p]x on the rotation coordinates), and for an axial
