@@ -28,7 +28,13 @@ def _base_seed() -> int:
             f"TRACKUQ_TEST_SEED={raw!r}: expected an integer or 'random'") from None
 
 
-BASE_SEED = _base_seed()
+BASE_SEED = 0
+
+
+def pytest_configure(config):
+    # read here, not at import, so that a bad value is a usage error without a traceback
+    global BASE_SEED
+    BASE_SEED = _base_seed()
 
 
 def pytest_report_header(config):
