@@ -3,7 +3,7 @@ step control's reruns) and peak RSS, for the default consist and the full TGV Du
 high-speed low- and high-interference track (four channels, 3-150 m, 500 m at 300 km/h) and on
 the synthetic line's default stretch at its last inspection (tau_12); then what the contact
 modes cost: the cone law against the real profiles (two-point contact), the rigid track
-against the flexible one, and the spin solve against the nominal spin (kernel only).
+against the flexible one, and the spin models against the nominal spin (kernel only).
 
     python benchmarks/bench_vehicle.py [--length 500] [--seeds 2] [--no-duplex] [--quick]
                                        [--no-breakdown] [--contractivity 0.5] [--repeat 3]
@@ -133,7 +133,8 @@ def breakdown(label, sim, irr) -> None:
 
 def kernel_cost(veh, repeats: int = 3000) -> dict:
     """Microseconds per evaluation of all contacts of the consist at a running state, with the
-    spin solved from the axle torque and with the nominal spin."""
+    spin as a degree of freedom (the model's), solved from the axle torque at every evaluation
+    (quasi-static), and nominal."""
     sim = make_simulator(veh, TrackDesign("tangent", 500.0), 0.5, 300.0)
     sim.rails.set_irregularities(reference_spectrum_track("low", 500.0, 1))
     m = sim.model
@@ -141,14 +142,17 @@ def kernel_cost(veh, repeats: int = 3000) -> dict:
     q = np.array(m.mbs.systemData.GetODE2Coordinates())[m.ltg]
     qt = np.array(m.mbs.systemData.GetODE2Coordinates_t())[m.ltg]
     out = {}
-    for label, flag in (("spin solved", 1.0), ("nominal spin", 0.0)):
+    mode = m.prm[16]
+    for label, flag in (("spin degree of freedom", kernel.SPIN_DOF),
+                        ("spin solved (quasi-static)", kernel.SPIN_QUASI_STATIC),
+                        ("nominal spin", kernel.SPIN_NOMINAL)):
         m.prm[16] = flag
         kernel.contact_forces(q, qt, *m._args)
         t0 = time.perf_counter()
         for _ in range(repeats):
             kernel.contact_forces(q, qt, *m._args)
         out[label] = (time.perf_counter() - t0) / repeats * 1e6
-    m.prm[16] = 1.0
+    m.prm[16] = mode
     return out
 
 

@@ -22,7 +22,7 @@ def kernel_args(table, wheel_load_n, speed=V, mu=MU):
     static wheel load at the centred position."""
     H0, dv0 = C.static_penetration(table, wheel_load_n)
     prm = C.param_vector(speed, R0, B, mu, 0.0, 0.0, 0.0, 0.0, False, False, B, table, H0,
-                         -100.0, 1.0)
+                         -100.0, 1.0, spin="quasi_static")
     tab = np.ascontiguousarray(table.data.copy())
     return [np.zeros(1), np.array([R0]), np.zeros((4, 4, 400)), prm, np.array([dv0]), tab,
             np.zeros(1), np.zeros((1, 6)), np.zeros(6), np.zeros((1, 2, 3)),
@@ -157,3 +157,40 @@ def test_free_rolling_at_a_steady_lateral_offset():
     args[3][16] = 0.0
     _, wheel, _ = forces(args, q, qt)
     assert abs(wheel[0, :, 0].sum()) > 10 * abs(fx.sum())
+
+
+def test_spin_degree_of_freedom_rolls_freely_where_its_axle_torque_vanishes():
+    """The spin as a degree of freedom (``spin: dof``): the kernel gives the contacts' torque
+    about the axle as the spin coordinate's generalized force. At the same 3 mm offset it is a
+    braking torque at the nominal spin V / r0, and where it vanishes (the steady spin) the
+    longitudinal forces cancel as with the quasi-static spin, whose longitudinal forces it
+    reproduces."""
+    from scipy.optimize import brentq
+
+    table = zone_table_from_profiles(gauge_mm=1437.0)
+    Q = 80e3
+    args = kernel_args(table, Q)
+
+    def residual(x):
+        q, qt = state(y=0.003, z=x[0], phi=x[1])
+        g, _, _ = forces(args, q, qt)
+        return [(g[2] - 2 * Q) / Q, g[3] / (Q * B)]
+
+    z, phi = fsolve(residual, [0.0, 0.0], xtol=1e-12)
+    q, qt = state(y=0.003, z=z, phi=phi)
+    _, wheel_qs, _ = forces(args, q, qt)
+    args[3][16] = C.SPIN_DOF
+    args[8] = np.zeros(7)
+
+    def torque(spin_rate):
+        g = C.contact_forces(np.append(q, 0.0), np.append(qt, spin_rate), *args)
+        return g[6], args[9][0, :, 0].copy()
+
+    t0, fx0 = torque(0.0)
+    assert abs(fx0.sum()) > 300.0                   # nominal spin: a braking creep ...
+    assert abs(t0) > 0.3 * R0 * abs(fx0.sum())      # ... and its torque about the axle
+    w = brentq(lambda s: torque(s)[0], -5.0, 5.0, xtol=1e-12)
+    t, fx = torque(w)
+    assert abs(t) < 1e-3 * abs(t0)
+    assert abs(fx.sum()) < 0.02 * max(abs(fx))
+    np.testing.assert_allclose(fx, wheel_qs[0, :, 0], rtol=1e-3)

@@ -28,6 +28,7 @@ contact:
   k_pitch: 1.0e5                 # Nm/rad weak numerical pitch restraint of the non-spinning node
   c_pitch: 1.0e3                 # Nms/rad, numerical
   gyro: true                     # gyroscopic moments of the wheelset spin
+  spin: dof                      # wheelset spin a degree of freedom (inertia I_y); quasi_static: solved from the axle torque
 
 track:                           # lumped track moving under each wheelset (VAMPIRE/GENSYS-class model)
   model: flexible                # or "rigid"

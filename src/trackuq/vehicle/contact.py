@@ -12,10 +12,14 @@ force N n + F_x e_x + F_y t resolved in the track frame, so the vertical wheel l
 lateral force Y come out through the contact angle (a saturated flange contact gives Nadal's
 Y/Q = (tan gamma - mu) / (1 + mu tan gamma)).
 
-Spin: each wheelset's rotation speed Omega about its axle is solved at every evaluation from the
-balance of the contact torques about the axle (no drive or brake torque; the spin inertia
-I_y dOmega/dt is neglected, its time constant with the longitudinal creep damping is ~2 ms), so
-a change of rolling radius does not become a braking creep.
+Spin: each wheelset's rotation speed about its axle is V / r0 plus the velocity of its own spin
+coordinate, a degree of freedom with the spin inertia I_y driven by the contacts' torque about
+the axle (no drive or brake torque), so a change of rolling radius does not become a braking
+creep (``spin: dof``, the default). ``spin: quasi_static`` instead solves Omega at every
+evaluation from the balance of the contact torques about the axle (I_y dOmega/dt neglected: its
+time constant with the longitudinal creep damping is ~2 ms); it costs four to six torque
+evaluations per wheelset and call, and its figures differ from the degree of freedom's by up to
+6 % on German high-interference track (measured: c1 -5 %, c9 +6 %).
 
 Track: the rails of each wheelset sit on a track body moving with it (lateral, vertical, roll
 coordinates, its own mass, springs and dampers in the model), or on rigid ground. The rail
@@ -24,7 +28,7 @@ own track position at every call (so nothing depends on the step).
 
 Jacobian: each wheelset's forces depend on its own coordinates and its track body's only, so
 :func:`contact_jacobian` gives the block-diagonal Jacobian by forward differences per wheelset
-(18 evaluations of one wheelset each, where Exudyn's numerical Jacobian of the whole object
+(10 evaluations of one wheelset each, where Exudyn's numerical Jacobian of the whole object
 would evaluate every contact 2 len(q) times).
 
 Axes: x forward, y left, z up; rail tops at z = 0 (the unrolled track frame, curvature entering
@@ -41,7 +45,12 @@ from numba import njit
 
 #: Layout of the parameter vector passed to the kernel.
 PARAM_NAMES = ("V", "r0", "b", "mu", "alpha_hc", "k_pitch", "c_pitch", "Iy", "gyro",
-               "flexible", "b_rail", "u0", "du", "H0", "rail_s0", "rail_ds", "solve_spin")
+               "flexible", "b_rail", "u0", "du", "H0", "rail_s0", "rail_ds", "spin")
+#: Spin models (parameter "spin"): the nominal V / r0; solved from the axle-torque balance at
+#: every evaluation (spin inertia neglected); a degree of freedom per wheelset (the axle torque
+#: drives I_y dOmega/dt).
+SPIN_NOMINAL, SPIN_QUASI_STATIC, SPIN_DOF = 0, 1, 2
+SPIN_MODELS = {"nominal": SPIN_NOMINAL, "quasi_static": SPIN_QUASI_STATIC, "dof": SPIN_DOF}
 N_TABLE_FIELDS = 9
 
 
@@ -175,6 +184,7 @@ def _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel
     nZ = tab.shape[0]
     nU = tab.shape[2]
     Om_ref = V / r0
+    spin_mode = int(prm[16] + 0.5)
     k = 6 * i
     x = q[k] + refx[i]; y = q[k + 1]; z = q[k + 2] + refz[i]
     phi = q[k + 3]; theta = q[k + 4]; psi = q[k + 5]
@@ -251,10 +261,15 @@ def _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel
             # spin about the normal n = (0, -s sin, cos)
             pts[p, _P0] = (-s * sgm * wy + cgm * wzt) / V
             pts[p, _P1] = (-s * sgm + cgm * az) / V
-    # spin from the torque balance about the axle: T(Omega) = a . sum(c x F + M n) = 0 (or the
-    # nominal V / r0 when prm solve_spin is 0: benchmarks and the free-rolling break test)
+    # spin: V / r0 plus the spin coordinate's velocity (SPIN_DOF: its own degree of freedom,
+    # driven by the axle torque); or from the torque balance about the axle,
+    # T(Omega) = a . sum(c x F + M n) = 0 (SPIN_QUASI_STATIC); or the nominal V / r0
+    # (SPIN_NOMINAL: benchmarks and the free-rolling break test)
     Om = Om_ref
-    if n_act > 0 and prm[16] > 0.5:
+    ks = 6 * nW + (3 * nW if flex else 0) + i
+    if spin_mode == SPIN_DOF:
+        Om = Om_ref + qt[ks]
+    elif n_act > 0 and spin_mode == SPIN_QUASI_STATIC:
         Om = _solve_spin(n_act, pts, psi, phi, Om_ref, fo)
     FX = ext[i, 0]; FY = ext[i, 1]; FZ = ext[i, 2]
     TX = ext[i, 3]; TY = ext[i, 4]; TZ = ext[i, 5]
@@ -276,6 +291,12 @@ def _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel
         TZ += cx * Fy - cy * Fx + mz
         si = 0 if s > 0 else 1
         wheel[i, si, 0] += Fx; wheel[i, si, 1] += Fy; wheel[i, si, 2] += Fz
+    if spin_mode == SPIN_DOF:
+        # the axle torque of the contacts drives the spin coordinate; the node keeps the rest
+        T = -psi * (TX - ext[i, 3]) + (TY - ext[i, 4]) + phi * (TZ - ext[i, 5])
+        a2 = 1.0 + psi * psi + phi * phi
+        TX += psi * T / a2; TY -= T / a2; TZ -= phi * T / a2
+        gen[ks] = T
     # the node's pitch carries what the spin balance leaves (none) and a weak restraint
     TY += -kP * theta - cP * wy
     if gyro != 0.0:
@@ -319,75 +340,109 @@ def contact_forces(q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, whe
 JAC_STEP_Q = 1e-8
 JAC_STEP_QT = 1e-6
 
+# Columns of a wheelset's block (wheelset x y z phi theta psi, track body y z roll, spin) that
+# contact_jacobian differences, by coordinates (row 0), velocities (row 1) and velocities with
+# the spin as a degree of freedom (row 2), and the track body's columns that are the negatives
+# of the wheelset's (-1: none); see contact_jacobian.
+_FD_COLUMNS = np.array([[0, 1, 1, 1, 0, 1, 0, 0, 1, 0],
+                        [0, 1, 1, 1, 0, 1, 0, 0, 1, 0],
+                        [1, 1, 1, 1, 1, 1, 0, 0, 1, 1]], dtype=np.int64)
+_FD_MIRROR = np.array([-1, 6, 7, -1, -1, -1, -1, -1, -1, -1], dtype=np.int64)
+
 
 @njit(cache=True)
 def contact_jacobian(q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel, normal,
                      f_q, f_qt, out):
     """Jacobian of the object's left-hand side, -(f_q dF/dq + f_qt dF/dqt), as triplets (row,
-    column, value) in ``out`` (nW * nb * nb, 3), nb = 6 (+3 with a flexible track).
+    column, value) in ``out`` (nW * nb * nb, 3), nb = 6 (+3 with a flexible track, +1 with the
+    spin as a degree of freedom).
 
-    Each wheelset's contact forces depend only on its own 6 coordinates and those of its track
-    body, so the Jacobian is block-diagonal: forward differences per wheelset cost 2 nb
-    evaluations of :func:`contact_forces`, where a dense numerical Jacobian of the object would
-    cost 2 len(q) = 2 nW nb."""
+    Each wheelset's contact forces depend only on its own coordinates, those of its track body
+    and its spin, so the Jacobian is block-diagonal (a dense numerical Jacobian of the object
+    would cost 2 len(q) evaluations of all contacts). Within a block, forward differences of the
+    wheelset's lateral, vertical, roll and yaw coordinates and velocities, of the track roll and
+    of the spin velocity; the track body's lateral and vertical columns are the negatives of the
+    wheelset's (the rails' offsets enter only through y - y_track and z - z_track, exactly); the
+    longitudinal and pitch coordinates are left out (the longitudinal position acts only through
+    the irregularities' slope, ~1e-3 of the contact stiffness; the pitch through a weak
+    numerical restraint), and with the quasi-static spin so are their velocities (the solved
+    spin takes up the longitudinal creepage they make). The Jacobian only steers Newton's
+    iterations (the converged state does not depend on it): 10 evaluations of the wheelset
+    (13 with the spin as a degree of freedom) instead of 2 nb."""
     nW = refx.shape[0]
     flex = prm[9] > 0.5
-    nb = 9 if flex else 6
+    dof = int(prm[16] + 0.5) == SPIN_DOF
+    nb = 6 + (3 if flex else 0) + (1 if dof else 0)
     pts = np.empty((2 * tab.shape[0], N_POINT_FIELDS))
     fld = np.empty(N_TABLE_FIELDS)
     fo = np.empty(3)
     idx = np.empty(nb, dtype=np.int64)
+    kind = np.empty(nb, dtype=np.int64)          # column of _FD_COLUMNS / _FD_MIRROR
     base = np.empty(nb)
+    wheel0 = np.empty((2, 3))
+    normal0 = np.empty((2, tab.shape[0]))
     r = 0
     for i in range(nW):
         for a in range(6):
             idx[a] = 6 * i + a
+            kind[a] = a
         if flex:
             for a in range(3):
                 idx[6 + a] = 6 * nW + 3 * i + a
+                kind[6 + a] = 6 + a
+        if dof:
+            idx[nb - 1] = 6 * nW + (3 * nW if flex else 0) + i
+            kind[nb - 1] = 9
         _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel, normal, pts,
                   fld, fo)
         for a in range(nb):
             base[a] = gen[idx[a]]
+        wheel0[:, :] = wheel[i]
+        normal0[:, :] = normal[i]
         for c in range(nb):
-            col = idx[c]
             for a in range(nb):
                 out[r + a * nb + c, 0] = idx[a]
-                out[r + a * nb + c, 1] = col
+                out[r + a * nb + c, 1] = idx[c]
                 out[r + a * nb + c, 2] = 0.0
+        for c in range(nb):
+            col = idx[c]
+            mc = _FD_MIRROR[kind[c]] if flex else -1
             for which in range(2):
+                f = f_q if which == 0 else f_qt
+                if f == 0.0 or _FD_COLUMNS[which + (1 if dof and which == 1 else 0), kind[c]] == 0:
+                    continue
                 if which == 0:
-                    if f_q == 0.0:
-                        continue
                     h = JAC_STEP_Q; v0 = q[col]; q[col] = v0 + h
                 else:
-                    if f_qt == 0.0:
-                        continue
                     h = JAC_STEP_QT; v0 = qt[col]; qt[col] = v0 + h
-                _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel, normal,
-                          pts, fld, fo)
-                f = f_q if which == 0 else f_qt
+                _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel,
+                          normal, pts, fld, fo)
                 for a in range(nb):
-                    out[r + a * nb + c, 2] -= f * (gen[idx[a]] - base[a]) / h
+                    d = f * (gen[idx[a]] - base[a]) / h
+                    out[r + a * nb + c, 2] -= d
+                    if mc >= 0:
+                        out[r + a * nb + mc, 2] += d
                 if which == 0:
                     q[col] = v0
                 else:
                     qt[col] = v0
         # leave gen, wheel, normal at the unperturbed state
-        _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel, normal, pts,
-                  fld, fo)
+        for a in range(nb):
+            gen[idx[a]] = base[a]
+        wheel[i] = wheel0
+        normal[i] = normal0
         r += nb * nb
     return out
 
 
 def param_vector(V: float, r0: float, b: float, mu: float, alpha_hc: float, k_pitch: float,
                  c_pitch: float, Iy: float, gyro: bool, flexible: bool, b_rail: float,
-                 table, H0: float, rail_s0: float, rail_ds: float,
-                 solve_spin: bool = True) -> np.ndarray:
-    """The kernel's parameter vector (order of PARAM_NAMES)."""
+                 table, H0: float, rail_s0: float, rail_ds: float, *,
+                 spin: str) -> np.ndarray:
+    """The kernel's parameter vector (order of PARAM_NAMES); ``spin`` one of SPIN_MODELS."""
     return np.array([V, r0, b, mu, alpha_hc, k_pitch, c_pitch, Iy, float(bool(gyro)),
                      float(bool(flexible)), b_rail, table.u0, table.du, H0, rail_s0, rail_ds,
-                     float(bool(solve_spin))], dtype=float)
+                     float(SPIN_MODELS[spin])], dtype=float)
 
 
 def static_penetration(table, wheel_load_n: float) -> tuple[float, float]:

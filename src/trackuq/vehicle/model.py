@@ -108,7 +108,7 @@ class TrainModel:
         self.body_list = bodies
         self._kin = []
         self._offset_elements = []
-        self._lin_objects = []           # (object, D, D_settle) of the linear suspension pairs
+        self._lin_objects = []           # (object, D, D_settle) of the linear suspension
         for b in bodies:
             init = initial.get(b.name, {})
             kw = dict(initialVelocity=list(np.add([self.V, 0.0, 0.0], init.get("velocity", [0, 0, 0]))),
@@ -155,6 +155,9 @@ class TrainModel:
         if self.flexible:
             i0 = mbs.GetNodeODE2Index(self.track_node)
             idx += list(range(i0, i0 + 3 * len(self.ws_nodes)))
+        if self.spin_dof:
+            i0 = mbs.GetNodeODE2Index(self.spin_node)
+            idx += list(range(i0, i0 + len(self.ws_nodes)))
         self.ltg = np.array(idx)
         if self.record_bumpstops:
             self.bump_ltg = np.array([mbs.GetNodeODE2Index(n) + k for n in self.bump_nodes
@@ -181,9 +184,10 @@ class TrainModel:
                                       np.array(off, float)))
         return j
 
-    def _bumpstop_object(self):
-        """One ObjectGenericODE2 on the bodies that carry bumpstops, its forces from
-        :func:`trackuq.vehicle.suspension.bumpstop_forces`."""
+    def _bumpstop_setup(self):
+        """The bumpstop table of the bodies that carry bumpstops; their forces
+        (:func:`trackuq.vehicle.suspension.bumpstop_forces`) join the contact object's user
+        function (one Python call per right-hand side for both, see :meth:`_contact`)."""
         mbs = self.mbs
         names = list(dict.fromkeys(n for row in self._bump_rows for n in row[:2]))
         at = {n: 6 * i for i, n in enumerate(names)}
@@ -194,28 +198,13 @@ class TrainModel:
         nB = self.bump_geo.shape[0]
         self.bump_base = np.array([row[4] for row in self._bump_rows]).reshape(-1, 3)
         self.bump_offset = self.bump_base.copy()
-        nodes = [mbs.GetObject(self.body_index[n])["nodeNumber"] for n in names]
-        self.bump_nodes = nodes
-        n_q = 6 * len(nodes)
-        gen = np.zeros(n_q)
-        disp = np.zeros((nB, 3))
-        self._bump_disp = disp
-        jac_out = np.zeros((144 * nB, 3))
-        geo_, off_ = self.bump_geo, self.bump_offset
-
-        def force_uf(mbs, t, itemNumber, q, q_t):
-            return bumpstop_forces(np.fromiter(q, float, n_q), geo_, off_, gen, disp)
-
-        def jacobian_uf(mbs, t, itemNumber, q, q_t, f_q, f_qt):
-            bumpstop_jacobian(np.fromiter(q, float, n_q), geo_, off_, float(f_q), jac_out)
-            mc = exu.MatrixContainer()
-            mc.SetWithSparseMatrixCSR(n_q, n_q, jac_out, useDenseMatrix=False)
-            return mc
-
-        bumpstop_forces(np.zeros(n_q), geo_, off_, gen, disp)       # compile / load cache
-        bumpstop_jacobian(np.zeros(n_q), geo_, off_, 1.0, jac_out)
-        mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force_uf,
-                                        jacobianUserFunction=jacobian_uf))
+        self.bump_nodes = [mbs.GetObject(self.body_index[n])["nodeNumber"] for n in names]
+        self._bump_disp = np.zeros((nB, 3))
+        n_b = 6 * len(names)
+        bumpstop_forces(np.zeros(n_b), self.bump_geo, self.bump_offset, np.zeros(n_b),
+                        self._bump_disp)                          # compile / load cache
+        bumpstop_jacobian(np.zeros(n_b), self.bump_geo, self.bump_offset, 1.0, 0,
+                          np.zeros((144 * nB, 3)))
 
     def _suspensions(self):
         veh = self.veh
@@ -274,14 +263,41 @@ class TrainModel:
             c0, c1 = cars[cp["cars"][0]], cars[cp["cars"][1]]
             lin.axial(c0.name, c1.name, [cp["dx"][0], 0.0, cp["z"] - c0.z],
                       [cp["dx"][1], 0.0, cp["z"] - c1.z], cp["k"], cp["c"])
-        for (a, b), (K, D, Ds, f) in lin.pairs.items():
-            nodes = [self.mbs.GetObject(self.body_index[n])["nodeNumber"] for n in (a, b)]
-            obj = self.mbs.AddObject(ObjectGenericODE2(
-                nodeNumbers=nodes, stiffnessMatrix=_sparse(K), dampingMatrix=_sparse(D),
-                forceVector=f.tolist()))
-            self._lin_objects.append((obj, D, Ds))
+        self._linear_object(lin)
         if self._bump_rows:
-            self._bumpstop_object()
+            self._bumpstop_setup()
+
+    def _linear_object(self, lin: LinearSuspension):
+        """All linear suspension elements in one ObjectGenericODE2 on the bodies they join, with
+        constant stiffness and damping matrices. Its Jacobian user function adds nothing: Exudyn
+        then adds f_q K + f_qt D itself, where without one it differentiates the object
+        numerically (2 n_q evaluations of the object: ~60 % of every Jacobian of the train)."""
+        names = list(dict.fromkeys(n for pair in lin.pairs for n in pair))
+        if not names:
+            return
+        at = {n: 6 * i for i, n in enumerate(names)}
+        n_q = 6 * len(names)
+        K, D, Ds = (np.zeros((n_q, n_q)) for _ in range(3))
+        f = np.zeros(n_q)
+        for (a, b), (Kp, Dp, Dsp, fp) in lin.pairs.items():
+            idx = np.r_[at[a]:at[a] + 6, at[b]:at[b] + 6]
+            ix = np.ix_(idx, idx)
+            K[ix] += Kp
+            D[ix] += Dp
+            Ds[ix] += Dsp
+            f[idx] += fp
+        none = np.zeros((0, 3))
+
+        def jacobian_uf(mbs, t, itemNumber, q, q_t, f_q, f_qt):
+            mc = exu.MatrixContainer()
+            mc.SetWithSparseMatrixCSR(n_q, n_q, none, useDenseMatrix=False)
+            return mc
+
+        nodes = [self.mbs.GetObject(self.body_index[n])["nodeNumber"] for n in names]
+        obj = self.mbs.AddObject(ObjectGenericODE2(
+            nodeNumbers=nodes, stiffnessMatrix=_sparse(K), dampingMatrix=_sparse(D),
+            forceVector=f.tolist(), jacobianUserFunction=jacobian_uf))
+        self._lin_objects.append((obj, D, Ds))
 
     # ------------------------------------------------------------------ contact
     def _contact(self):
@@ -303,7 +319,8 @@ class TrainModel:
         self.prm = _contact.param_vector(
             self.V, veh.r0, veh.b, float(ctc["mu"]), float(ctc["alpha_hc"]), float(ctc["k_pitch"]),
             float(ctc["c_pitch"]), veh.wheelset["inertia"][1], bool(ctc["gyro"]), self.flexible,
-            float(trk["rail_half_distance_m"]), table, H0, self.rails.s0, self.rails.step)
+            float(trk["rail_half_distance_m"]), table, H0, self.rails.s0, self.rails.step,
+            spin=ctc["spin"])
         nodes = list(self.ws_nodes)
         n_q = 6 * nW
         if self.flexible:
@@ -326,10 +343,28 @@ class TrainModel:
                                             forceVector=f0.tolist()))
             nodes.append(self.track_node)
             n_q += n_t
+        #: the spin as a degree of freedom: one coordinate per wheelset, its velocity the spin
+        #: minus V / r0, the spin inertia I_y of the wheelset as its mass (no stiffness)
+        self.spin_dof = int(self.prm[16]) == _contact.SPIN_DOF
+        if self.spin_dof:
+            self.spin_node = mbs.AddNode(NodeGenericODE2(
+                referenceCoordinates=[0.0] * nW, initialCoordinates=[0.0] * nW,
+                initialCoordinates_t=[0.0] * nW, numberOfODE2Coordinates=nW))
+            mbs.AddObject(ObjectGenericODE2(nodeNumbers=[self.spin_node],
+                                            massMatrix=_diag([veh.wheelset["inertia"][1]] * nW)))
+            nodes.append(self.spin_node)
+            n_q += nW
         self.n_contact_q = n_q
+        # the bumpstops' bodies follow in the same object: one Python call per right-hand side
+        # and per Jacobian for both (each call costs ~4 us of conversions besides the kernels)
+        bump = bool(getattr(self, "_bump_rows", []))
+        if bump:
+            nodes += self.bump_nodes
+        n_c, n_all = n_q, n_q + (6 * len(self.bump_nodes) if bump else 0)
         self.kappa = np.zeros(nW)
         self.ext = np.zeros((nW, 6))
-        self.gen = np.zeros(n_q)
+        self.gen = np.zeros(n_all)
+        gen_b = self.gen[n_c:]
         self.wheel = np.zeros((nW, 2, 3))
         nZ = self.tab.shape[0]
         self.normal = np.zeros((nW, 2, nZ))
@@ -343,29 +378,43 @@ class TrainModel:
         self._args = args
 
         counter = self.n_rhs = np.zeros(2, dtype=np.int64)   # force and Jacobian evaluations
-        nb = 9 if self.flexible else 6
-        jac_out = np.zeros((nW * nb * nb, 3))
+        nb = 6 + (3 if self.flexible else 0) + (1 if self.spin_dof else 0)
+        n_jc = nW * nb * nb
+        jac_out = np.zeros((n_jc + (144 * self.bump_geo.shape[0] if bump else 0), 3))
+        jac_b = jac_out[n_jc:]
         jac = _contact.contact_jacobian
+        if bump:
+            geo, off, disp = self.bump_geo, self.bump_offset, self._bump_disp
 
         def force_uf(mbs, t, itemNumber, q, q_t):
-            # Exudyn passes lists; np.fromiter converts them in half the time of np.asarray
+            # Exudyn passes lists; np.fromiter converts them in half the time of np.asarray,
+            # and a list goes back faster than an array
             counter[0] += 1
-            return kern(np.fromiter(q, float, n_q), np.fromiter(q_t, float, n_q), *args)
+            qa = np.fromiter(q, float, n_all)
+            kern(qa, np.fromiter(q_t, float, n_c), *args)
+            if bump:
+                bumpstop_forces(qa[n_c:], geo, off, gen_b, disp)
+            return self.gen.tolist()
 
         def jacobian_uf(mbs, t, itemNumber, q, q_t, f_q, f_qt):
             # block-diagonal per wheelset (see contact_jacobian); Exudyn's own numerical
             # Jacobian of the object would evaluate all contacts 2 n_q times
             counter[1] += 1
-            jac(np.fromiter(q, float, n_q), np.fromiter(q_t, float, n_q), *args, float(f_q),
-                float(f_qt), jac_out)
+            qa = np.fromiter(q, float, n_all)
+            jac(qa, np.fromiter(q_t, float, n_c), *args, float(f_q), float(f_qt), jac_out)
+            n = n_jc
+            if bump:
+                n += bumpstop_jacobian(qa[n_c:], geo, off, float(f_q), n_c, jac_b)
             mc = exu.MatrixContainer()
-            mc.SetWithSparseMatrixCSR(n_q, n_q, jac_out, useDenseMatrix=False)
+            mc.SetWithSparseMatrixCSR(n_all, n_all, jac_out[:n], useDenseMatrix=False)
             return mc
 
         self._kern = kern
-        kern(np.zeros(n_q), np.zeros(n_q), *args)        # compile / load cache
-        jac(np.zeros(n_q), np.zeros(n_q), *args, 1.0, 1.0, jac_out)
-        #: the wheel-rail contact's object (its force user function calls the kernel)
+        force_uf(None, 0.0, 0, np.zeros(n_all), np.zeros(n_all))       # compile / load cache
+        jacobian_uf(None, 0.0, 0, np.zeros(n_all), np.zeros(n_all), 1.0, 1.0)
+        counter[:] = 0
+        #: the object of the train's nonlinear forces: the wheel-rail contacts (its force user
+        #: function calls the contact kernel) and the secondary bumpstops
         self.contact_object = mbs.AddObject(ObjectGenericODE2(
             nodeNumbers=nodes, forceUserFunction=force_uf, jacobianUserFunction=jacobian_uf))
         #: zones whose contact angle exceeds 45 deg somewhere: flange zones (contact events)
@@ -475,7 +524,7 @@ class TrainModel:
         xy = np.empty((3, nW))
         xy[0] = q[0:6 * nW:6]
         xy[1] = q[1:6 * nW:6]
-        xy[2] = q[6 * nW::3] if self.flexible else 0.0
+        xy[2] = q[6 * nW:9 * nW:3] if self.flexible else 0.0
         self.out_y.append(xy)
 
     def _sample_bumpstops(self, qb):
@@ -517,9 +566,9 @@ class TrainModel:
         # the initial sample (t = 0) from the initial state
         q0 = np.array([mbs.GetNodeParameter(n, "initialCoordinates") for n in self.ws_nodes]).ravel()
         v0 = np.array([mbs.GetNodeParameter(n, "initialVelocities") for n in self.ws_nodes]).ravel()
-        if self.flexible:
-            q0 = np.concatenate([q0, mbs.GetNodeParameter(self.track_node, "initialCoordinates")])
-            v0 = np.concatenate([v0, mbs.GetNodeParameter(self.track_node, "initialCoordinates_t")])
+        for extra in ([self.track_node] if self.flexible else []) + ([self.spin_node] if self.spin_dof else []):
+            q0 = np.concatenate([q0, mbs.GetNodeParameter(extra, "initialCoordinates")])
+            v0 = np.concatenate([v0, mbs.GetNodeParameter(extra, "initialCoordinates_t")])
         self._sample(0.0, q0, v0)
         if self.record_bumpstops:
             self._sample_bumpstops(np.array([mbs.GetNodeParameter(n, "initialCoordinates")
@@ -589,11 +638,11 @@ class TrainModel:
             qi[0] -= self.V * duration_s
             mbs.SetNodeParameter(node, "initialCoordinates", qi.tolist())
             mbs.SetNodeParameter(node, "initialVelocities", list(v[i0:i0 + 6]))
-        if self.flexible:
-            i0 = mbs.GetNodeODE2Index(self.track_node)
-            n_t = 3 * len(self.ws_nodes)
-            mbs.SetNodeParameter(self.track_node, "initialCoordinates", list(q[i0:i0 + n_t]))
-            mbs.SetNodeParameter(self.track_node, "initialCoordinates_t", list(v[i0:i0 + n_t]))
+        for extra, n_t in (([(self.track_node, 3 * len(self.ws_nodes))] if self.flexible else [])
+                           + ([(self.spin_node, len(self.ws_nodes))] if self.spin_dof else [])):
+            i0 = mbs.GetNodeODE2Index(extra)
+            mbs.SetNodeParameter(extra, "initialCoordinates", list(q[i0:i0 + n_t]))
+            mbs.SetNodeParameter(extra, "initialCoordinates_t", list(v[i0:i0 + n_t]))
         self.ramp_T = 0.0
         mbs.Assemble()
         self._set_ltg()

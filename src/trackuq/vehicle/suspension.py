@@ -21,8 +21,8 @@ spring: the air-spring column's couple). Dropped: second-order terms in the rota
 (theta^2 p, micrometres on a train). Linear suspensions with nonlinear wheel-rail contact are
 the usual small-displacement formulation of railway vehicle dynamics codes (recalled, not
 checked against a source here).
-The secondary bumpstops (dead-zone springs) are one more ObjectGenericODE2 whose force user
-function calls :func:`bumpstop_forces` (numba) with the same kinematics.
+The secondary bumpstops (dead-zone springs): :func:`bumpstop_forces` (numba) with the same
+kinematics, called by the train model's nonlinear force object beside the wheel-rail contacts.
 """
 
 from __future__ import annotations
@@ -152,20 +152,23 @@ def bumpstop_forces(q, geo, offset, gen, disp):
 
 
 @njit(cache=True)
-def bumpstop_jacobian(q, geo, offset, f_q, out):
-    """Jacobian of the left-hand side, f_q L^T (df/dd) L, of every engaged bumpstop as triplets
-    (row, column, value) in ``out`` (n * 144, 3); a bumpstop in its dead zone gives zeros."""
+def bumpstop_jacobian(q, geo, offset, f_q, shift, out):
+    """Jacobian of the left-hand side, f_q L^T (df/dd) L, of the engaged bumpstops as triplets
+    (row + shift, column + shift, value) in ``out`` (n * 144, 3); returns the number written
+    (a bumpstop in its dead zone contributes nothing)."""
     d = np.empty(3)
     idx = np.empty(12, dtype=np.int64)
     r = 0
     for j in range(geo.shape[0]):
         _bump_disp(j, q, geo, offset, d)
-        iA, iB = int(geo[j, 0]), int(geo[j, 1])
-        for c in range(6):
-            idx[c] = iA + c
-            idx[6 + c] = iB + c
         ky = geo[j, 42] if abs(d[1]) > geo[j, 41] else 0.0
         kz = geo[j, 44] if -d[2] > geo[j, 43] else 0.0
+        if ky == 0.0 and kz == 0.0:
+            continue
+        iA, iB = int(geo[j, 0]), int(geo[j, 1])
+        for c in range(6):
+            idx[c] = iA + c + shift
+            idx[6 + c] = iB + c + shift
         for a in range(12):
             for b in range(12):
                 out[r, 0] = idx[a]
@@ -173,4 +176,4 @@ def bumpstop_jacobian(q, geo, offset, f_q, out):
                 out[r, 2] = f_q * (geo[j, 14 + a] * ky * geo[j, 14 + b]
                                    + geo[j, 26 + a] * kz * geo[j, 26 + b])
                 r += 1
-    return out
+    return r

@@ -36,7 +36,7 @@ properties:
   contact:
     type: object
     additionalProperties: false
-    required: [geometry, mu, alpha_hc, creep_factor, k_pitch, c_pitch, gyro]
+    required: [geometry, mu, alpha_hc, creep_factor, k_pitch, c_pitch, gyro, spin]
     properties:
       geometry: {enum: [profiles, cone], description: "real wheel/rail profiles or an equivalent-conicity cone (simplification)"}
       profiles:
@@ -63,6 +63,7 @@ properties:
       k_pitch: {$ref: "#/$defs/nonneg"}
       c_pitch: {$ref: "#/$defs/nonneg"}
       gyro: {type: boolean}
+      spin: {enum: [dof, quasi_static], description: "wheelset spin: a degree of freedom with the spin inertia, or solved from the axle-torque balance at every evaluation"}
     allOf:
       - if: {properties: {geometry: {const: cone}}}
         then: {required: [cone]}
