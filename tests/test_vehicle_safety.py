@@ -9,7 +9,8 @@ import warnings
 
 import numpy as np
 import pytest
-from exudyn.itemInterface import ObjectGround
+import exudyn as exu
+from exudyn.itemInterface import LoadCoordinate, MarkerNodeCoordinate, ObjectGenericODE2
 
 from trackuq.indicators import compute_indicators
 from trackuq.monte_carlo import make_simulator
@@ -61,15 +62,17 @@ def test_flange_climb_at_nadals_limit():
         m = TrainModel(veh, TrackDesign("tangent", 10.0), rails, 10.0, 1.25e-3, s_front0=-500.0,
                        only_wheelset=1, track_model="rigid")
         mbs = m.mbs
-        ws = m.body_index["wheelset_1"]
-        ground = mbs.AddObject(ObjectGround())
-        K = np.zeros((6, 6)); K[5, 5] = 1e8
-        D = np.zeros((6, 6)); D[5, 5] = 1e6
-        mbs.CreateRigidBodySpringDamper(itemNumbers=[ground, ws], stiffness=K, damping=D,
-                                        offset=[0, 0, 0, 0, 0, aoa], useIntrinsicFormulation=False,
-                                        show=False)
-        mbs.CreateForce(itemNumber=ws, loadVector=[0, 0, 0], show=False,
-                        loadVectorUserFunction=lambda mbs, t, load: [0.0, 60e3 * t, 0.0])
+        node = m.body_node["wheelset_1"]
+        # the yaw held at the angle of attack by a stiff spring to the ground
+        K = exu.MatrixContainer()
+        K.SetWithSparseMatrixCSR(6, 6, [[5, 5, 1e8]], useDenseMatrix=False)
+        D = exu.MatrixContainer()
+        D.SetWithSparseMatrixCSR(6, 6, [[5, 5, 1e6]], useDenseMatrix=False)
+        mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], stiffnessMatrix=K, dampingMatrix=D,
+                                        forceVector=[0.0] * 5 + [1e8 * aoa]))
+        push = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=1))
+        mbs.AddLoad(LoadCoordinate(markerNumber=push, load=0.0,
+                                   loadUserFunction=lambda mbs, t, load: 60e3 * t))
         mbs.Assemble()
         m._set_ltg()
         try:

@@ -25,7 +25,7 @@ contact:
   mu: 0.3                        # dry rail friction, estimate (typical 0.3-0.4 dry)
   alpha_hc: 1.2                  # s/m Hunt-Crossley damping of the normal contact, estimate
   creep_factor: 1.0              # Kalker's theory unreduced (the synthetic reference train perturbs it)
-  k_pitch: 1.0e5                 # Nm/rad weak numerical pitch restraint of the non-spinning node
+  k_pitch: 1.0e5                 # Nm/rad weak numerical pitch restraint of the body (the spin is its own coordinate)
   c_pitch: 1.0e3                 # Nms/rad, numerical
   gyro: true                     # gyroscopic moments of the wheelset spin
   spin: dof                      # wheelset spin a degree of freedom (inertia I_y); quasi_static: solved from the axle torque

@@ -28,12 +28,13 @@ own track position at every call (so nothing depends on the step).
 
 Jacobian: each wheelset's forces depend on its own coordinates and its track body's only, so
 :func:`contact_jacobian` gives the block-diagonal Jacobian by forward differences per wheelset
-(10 evaluations of one wheelset each, where Exudyn's numerical Jacobian of the whole object
-would evaluate every contact 2 len(q) times).
+(10 to 13 evaluations of one wheelset each, where Exudyn's numerical Jacobian of the whole
+object would evaluate every contact 2 len(q) times).
 
 Axes: x forward, y left, z up; rail tops at z = 0 (the unrolled track frame, curvature entering
-through the yaw rate V kappa and the curve loads applied elsewhere). The Rxyz wheelset nodes do
-not spin; their pitch is held by a weak numerical restraint.
+through the yaw rate V kappa and the curve loads applied elsewhere). The wheelset bodies' small
+rotations about x, y, z (their rates the angular velocity) do not include the spin; their pitch
+is held by a weak numerical restraint.
 """
 
 from __future__ import annotations
@@ -189,10 +190,8 @@ def _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel
     x = q[k] + refx[i]; y = q[k + 1]; z = q[k + 2] + refz[i]
     phi = q[k + 3]; theta = q[k + 4]; psi = q[k + 5]
     vx = qt[k]; vy = qt[k + 1]; vz = qt[k + 2]
-    c0 = math.cos(phi); s0 = math.sin(phi); c1 = math.cos(theta); s1 = math.sin(theta)
-    wx = qt[k + 3] + s1 * qt[k + 5]
-    wy = c0 * qt[k + 4] - s0 * c1 * qt[k + 5]
-    wz = s0 * qt[k + 4] + c0 * c1 * qt[k + 5]
+    # small rotations of the body (trackuq.vehicle.model): angular velocity = angle rates
+    wx = qt[k + 3]; wy = qt[k + 4]; wz = qt[k + 5]
     wzt = wz + V * kappa[i]          # yaw rate relative to ground in the curve
     ytr = 0.0; ztr = 0.0; ptr = 0.0; vytr = 0.0; vztr = 0.0; vptr = 0.0
     kt = 6 * nW + 3 * i
@@ -303,9 +302,7 @@ def _wheelset(i, q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel
         TX += Iy * Om * wzt
         TZ -= Iy * Om * wx
     gen[k] = FX; gen[k + 1] = FY; gen[k + 2] = FZ
-    gen[k + 3] = TX
-    gen[k + 4] = c0 * TY + s0 * TZ
-    gen[k + 5] = s1 * TX - s0 * c1 * TY + c0 * c1 * TZ
+    gen[k + 3] = TX; gen[k + 4] = TY; gen[k + 5] = TZ
     if flex:
         gen[kt] = -(wheel[i, 0, 1] + wheel[i, 1, 1])
         gen[kt + 1] = -(wheel[i, 0, 2] + wheel[i, 1, 2])
@@ -317,7 +314,8 @@ def contact_forces(q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, whe
     """Generalized forces of all wheel-rail contacts (and of their reactions on the track).
 
     q, qt: coordinates and velocities of the object (6 per wheelset: x, y, z displacement and
-    Rxyz angles; then, with a flexible track, 3 per wheelset: track lateral, vertical, roll);
+    small rotations; then, with a flexible track, 3 per wheelset: track lateral, vertical, roll;
+    then, with the spin as a degree of freedom, 1 per wheelset: the spin angle beyond V t / r0);
     refx, refz: reference positions of the wheelsets; rails (4, 4, nseg): cubic-spline table of
     the rails zL, zR, yL, yR on the grid prm rail_s0 + j rail_ds, evaluated at each wheel's own
     position (so the result does not depend on the step); dv0 (nW,): static vertical

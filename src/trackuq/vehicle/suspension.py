@@ -4,7 +4,7 @@ Every suspension element of the consist (primary and secondary springs and dampe
 lateral dampers, traction rods, anti-roll bars, articulations, couplers) joins two rigid bodies at
 two attachment points. With the small body rotations of a train on track (milliradians), the
 relative displacement of the two points is linear in the bodies' coordinates
-[u_x, u_y, u_z, theta_x, theta_y, theta_z] (Exudyn's Rxyz nodes, R ~ I + [theta]x):
+[u_x, u_y, u_z, theta_x, theta_y, theta_z] (the model's small rotations, R ~ I + [theta]x):
 
     d = d0 + L q_e,   L = [-I, [p_A]x, I, -[p_B]x]   (q_e = [u_A, theta_A, u_B, theta_B])
 
