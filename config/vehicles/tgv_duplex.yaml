@@ -133,7 +133,8 @@ simulation:
   min_step_s: 3.125e-4           # step control halves the step down to this (h/8)
   step_tolerance: 0.02           # runs with contact events are refined until the run's figures agree within this
   spectral_radius: 0.8           # generalized alpha, numerical damping (measured)
-  newton_rel_tol: 1.0e-3         # measured: c1..c9 within 0.35 % of a run at h/4 on German low-interference track (1e-4: same, 15 % dearer)
+  newton_rel_tol: 3.0e-3         # measured: c1..c9 and Y/Q against h/4 within 0.7 % on S0007 at tau_12 and German high-interference
+                                 # track, 0.2-1.5 % over an 8 mm flange-contact defect, as with 1e-3 (8 % fewer right-hand sides; 1e-2: 1.5-3 %)
   newton_abs_tol: 1.0e-4         # N-scale residual; 1e-8 never converges from an exact equilibrium
   newton_contractivity: 1.0      # modified Newton refactorises when an iteration lowers the residual by less
                                  # (measured: Exudyn's 0.5 refactorised at 87 % of the steps on German high-

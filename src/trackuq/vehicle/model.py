@@ -144,7 +144,8 @@ class TrainModel:
         self.record_bumpstops = bool(record_bumpstops) and bool(getattr(self, "_bump_rows", []))
         for name, body, var in extra_sensors:
             self._add_sensor(name, body, var)
-        mbs.SetPreStepUserFunction(self._pre_step)
+        if self.curved:            # the curve loads; a tangent run has no pre-step work
+            mbs.SetPreStepUserFunction(self._pre_step)
         mbs.SetPostStepUserFunction(self._post_step)
         mbs.Assemble()
         self._set_ltg()
@@ -457,6 +458,7 @@ class TrainModel:
             return mc
 
         self._kern = kern
+        self._force_uf = force_uf                                     # (benchmarks)
         force_uf(None, 0.0, 0, np.zeros(n_all), np.zeros(n_all))       # compile / load cache
         jacobian_uf(None, 0.0, 0, np.zeros(n_all), np.zeros(n_all), 1.0, 1.0)
         counter[:] = 0
@@ -582,8 +584,9 @@ class TrainModel:
         if t >= self.next_out - 1e-9:
             q_all = mbs.systemData.GetODE2Coordinates()
             q = q_all[self.ltg]
-            qt = mbs.systemData.GetODE2Coordinates_t()[self.ltg]
-            self._sample(t, q, qt, evaluate=not self.sample_from_last_rhs)
+            evaluate = not self.sample_from_last_rhs
+            qt = mbs.systemData.GetODE2Coordinates_t()[self.ltg] if evaluate else None
+            self._sample(t, q, qt, evaluate=evaluate)
             if self.record_bumpstops:
                 self._sample_bumpstops(q_all[self.bump_ltg])
             self.next_out += self.sample_dt
