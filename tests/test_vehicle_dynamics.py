@@ -1,7 +1,7 @@
 """Dynamic checks of the train model against closed forms: Klingel's wavelength of a free
 wheelset (cone and real profiles), car-body bounce and pitch, quasi-static curving, the
-transition classes, the mirror image of a curve, and the secondary bumpstops at the balancing
-speed of a tight curve. Each can fail."""
+transition classes, the mirror image of a curve, the secondary bumpstops at the balancing
+speed of a tight curve, and the start at rest on perfect track. Each can fail."""
 
 from __future__ import annotations
 
@@ -176,3 +176,21 @@ def test_channels_are_the_callers(veh):
     assert set(raw.channels) == set(REQUIRED_CHANNELS)
     with pytest.raises(ValueError, match="ws99"):
         TrainSimulator(veh, TrackDesign("tangent", 20.0), channels=("ws99_Y_L",))
+
+
+def test_the_train_starts_at_rest_on_perfect_track(veh):
+    """The reference state is the static equilibrium on tangent track, the wheelsets' spin at
+    their free-rolling rate on the profiles (not V / r0): over the first second on perfect
+    track at 300 km/h every accelerometer stays below 0.05 m/s^2 and the wheel loads within
+    1 % of their static values (a spin started at V / r0 spun up with 0.24 m/s^2 on bogie 1)."""
+    sim = make_simulator(veh, TrackDesign("tangent", 500.0), 0.5, 300.0)
+    sim.rails.set_irregularities(np.zeros((4, 1001)))
+    m = sim.model
+    m.solve(1.0)
+    for key in m.sensors:
+        if not key.endswith("__rotation"):
+            assert np.abs(m.sensor(key)[:, 1:]).max() < 0.05, key
+    _, wf = m.wheel_forces()
+    Q = wf[:, :, :, 2]
+    Q0 = veh.wheel_load[np.array(m.ws_numbers) - 1][None, :, None]
+    assert np.abs(Q / Q0 - 1.0).max() < 0.01

@@ -468,6 +468,41 @@ class TrainModel:
             nodeNumbers=nodes, forceUserFunction=force_uf, jacobianUserFunction=jacobian_uf))
         #: zones whose contact angle exceeds 45 deg somewhere: flange zones (contact events)
         self.flange_zones = np.flatnonzero(np.degrees(self.tab[:, 1, :]).max(axis=1) > 45.0)
+        if self.spin_dof:
+            self._rolling_spin()
+
+    def _rolling_spin(self):
+        """Start each wheelset's spin where its axle torque vanishes at the initial state (the
+        rolling radius of the centred wheel on the profiles is not exactly r0): the run then
+        starts at rest, without a spin-up transient. Secant iterations on all wheelsets at once
+        (each one's torque depends on its own spin only)."""
+        mbs, nW = self.mbs, len(self.ws_nodes)
+        parts = [self.ws_nodes] + ([[self.track_node]] if self.flexible else [])
+        q = np.concatenate([np.ravel([mbs.GetNodeParameter(n, "initialCoordinates") for n in p])
+                            for p in parts] + [np.zeros(nW)])
+        qt = np.concatenate([np.ravel([mbs.GetNodeParameter(n, "initialCoordinates_t") for n in p])
+                             for p in parts] + [np.zeros(nW)])
+        ks = slice(q.size - nW, q.size)
+        gen = np.zeros(q.size)
+        args = list(self._args)
+        args[8] = gen
+
+        def torque(w):
+            qt[ks] = w
+            _contact.contact_forces(q, qt, *args)
+            return gen[ks].copy()
+
+        w0, w1 = np.zeros(nW), np.full(nW, 1e-3 * self.V / self.veh.r0)
+        t0, t1 = torque(w0), torque(w1)
+        for _ in range(20):
+            dt = t1 - t0
+            step = np.where(dt != 0.0, -t1 * (w1 - w0) / np.where(dt != 0.0, dt, 1.0), 0.0)
+            w0, t0 = w1, t1
+            w1 = w1 + step
+            t1 = torque(w1)
+            if np.all(np.abs(step) < 1e-12 * self.V / self.veh.r0):
+                break
+        mbs.SetNodeParameter(self.spin_node, "initialCoordinates_t", w1.tolist())
 
     def _curve_loads(self):
         self.curved = self.design.curvature_class != "tangent"
