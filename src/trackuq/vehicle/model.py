@@ -243,7 +243,6 @@ class TrainModel:
         """The bumpstop table of the bodies that carry bumpstops; their forces
         (:func:`trackuq.vehicle.suspension.bumpstop_forces`) join the contact object's user
         function (one Python call per right-hand side for both, see :meth:`_contact`)."""
-        mbs = self.mbs
         names = list(dict.fromkeys(n for row in self._bump_rows for n in row[:2]))
         at = {n: 6 * i for i, n in enumerate(names)}
         pos = {b.name: np.array([self.x_shift + b.x, 0.0, b.z]) for b in self.body_list}
@@ -672,6 +671,7 @@ class TrainModel:
         # refactorises whenever an iteration gains less than a factor 2, nearly every step in
         # contact on rough track); see the vehicle file's newton_contractivity
         ti.newton.modifiedNewtonContractivity = float(sim.get("newton_contractivity", 0.5))
+        ti.newton.maxModifiedNewtonIterations = int(sim.get("newton_max_iterations", 8))
         ti.newton.relativeTolerance = float(sim.get("newton_rel_tol", 1e-4))
         ti.newton.absoluteTolerance = float(sim.get("newton_abs_tol", 1e-8))
         ti.adaptiveStep = True

@@ -180,6 +180,7 @@ properties:
       newton_rel_tol: {$ref: "#/$defs/pos"}
       newton_abs_tol: {$ref: "#/$defs/pos"}
       newton_contractivity: {type: number, exclusiveMinimum: 0, maximum: 2}
+      newton_max_iterations: {type: integer, minimum: 2, maximum: 50, description: "modified-Newton iterations before a new Jacobian (Exudyn maxModifiedNewtonIterations, default 8)"}
       output_hz: {$ref: "#/$defs/pos"}
       lead_in_s: {$ref: "#/$defs/nonneg"}
       run_out_s: {$ref: "#/$defs/nonneg"}
