@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import fsolve
+from scipy.optimize import brentq, fsolve
 
 from trackuq.vehicle import contact as C
 from trackuq.vehicle.contact_zones import zone_table_from_cone, zone_table_from_profiles
@@ -133,21 +133,27 @@ def test_spin_force_of_the_s1002_tread_against_contact():
     assert -(fy_with - fy_without) / fy_without == pytest.approx(k23_r, rel=0.03)
 
 
-def test_free_rolling_at_a_steady_lateral_offset():
-    """A wheelset 3 mm off centre on S1002/UIC60 (both wheels loaded, roll and rise at their
-    equilibrium): the spin from the axle-torque balance leaves no net longitudinal force,
-    although each wheel carries the longitudinal creep force of its rolling radius."""
-    table = zone_table_from_profiles(gauge_mm=1437.0)
-    Q = 80e3
-    args = kernel_args(table, Q)
+def offset_equilibrium(Q, y):
+    """Kernel arguments and the state of a wheelset on S1002/UIC60 at lateral offset y with
+    its rise and roll at their equilibrium under the axle load 2 Q (quasi-static spin)."""
+    args = kernel_args(zone_table_from_profiles(gauge_mm=1437.0), Q)
 
     def residual(x):
-        q, qt = state(y=0.003, z=x[0], phi=x[1])
+        q, qt = state(y=y, z=x[0], phi=x[1])
         g, _, _ = forces(args, q, qt)
         return [(g[2] - 2 * Q) / Q, g[3] / (Q * B)]
 
     z, phi = fsolve(residual, [0.0, 0.0], xtol=1e-12)
-    q, qt = state(y=0.003, z=z, phi=phi)
+    q, qt = state(y=y, z=z, phi=phi)
+    return args, q, qt
+
+
+def test_free_rolling_at_a_steady_lateral_offset():
+    """A wheelset 3 mm off centre on S1002/UIC60 (both wheels loaded, roll and rise at their
+    equilibrium): the spin from the axle-torque balance leaves no net longitudinal force,
+    although each wheel carries the longitudinal creep force of its rolling radius."""
+    Q = 80e3
+    args, q, qt = offset_equilibrium(Q, 0.003)
     _, wheel, normal = forces(args, q, qt)
     fx = wheel[0, :, 0]
     assert (normal[0].sum(axis=1) > 0.5 * Q).all()
@@ -165,19 +171,8 @@ def test_spin_degree_of_freedom_rolls_freely_where_its_axle_torque_vanishes():
     braking torque at the nominal spin V / r0, and where it vanishes (the steady spin) the
     longitudinal forces cancel as with the quasi-static spin, whose longitudinal forces it
     reproduces."""
-    from scipy.optimize import brentq
-
-    table = zone_table_from_profiles(gauge_mm=1437.0)
     Q = 80e3
-    args = kernel_args(table, Q)
-
-    def residual(x):
-        q, qt = state(y=0.003, z=x[0], phi=x[1])
-        g, _, _ = forces(args, q, qt)
-        return [(g[2] - 2 * Q) / Q, g[3] / (Q * B)]
-
-    z, phi = fsolve(residual, [0.0, 0.0], xtol=1e-12)
-    q, qt = state(y=0.003, z=z, phi=phi)
+    args, q, qt = offset_equilibrium(Q, 0.003)
     _, wheel_qs, _ = forces(args, q, qt)
     args[3][16] = C.SPIN_DOF
     args[8] = np.zeros(7)
