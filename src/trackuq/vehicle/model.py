@@ -162,10 +162,10 @@ class TrainModel:
         (:mod:`trackuq.vehicle.suspension`) and of the contact kernel, which adds the wheelset
         spin's gyroscopic moments itself. Against Exudyn's RigidBody on Rxyz nodes the mass
         matrix is constant (Exudyn assembles it once, not at every Newton iteration) and the
-        bodies add nothing to the Jacobian: 15 % less CPU per run. Measured on the whole train
-        against RigidBody objects on Rxyz nodes: c_1..c_9 within 0.11 % on the synthetic line's
-        S0007 at tau_12 and 0.38 % on German high-interference track (c_2), below the step's
-        own error (0.44-0.7 % against h/4)."""
+        bodies add nothing to the Jacobian (a realization 1.61 -> 1.32 CPU-s in the paper-scale
+        benchmark). Measured on the whole train against RigidBody objects on Rxyz nodes:
+        c_1..c_9 within 0.11 % on the synthetic line's S0007 at tau_12 and 0.38 % on German
+        high-interference track (c_2), below the step's own error (0.44-0.7 % against h/4)."""
         mbs = self.mbs
         self.body_node, self.body_row = {}, {}
         mass = []
