@@ -14,8 +14,8 @@ Lever arms (Eqs 17-18): the sensor acceleration of a rigid body is a_P = a_G + w
 y'' + w'_z l_x - w'_x l_z and z'' + w'_x l_y - w'_y l_x. The paper prints Eq 17 as
 y'' + w'_x l_x - w'_z l_z and Eq 18 as z'' - w'_x l_x + w'_y l_y: the angular indices are paired
 with the wrong lever arms (a typo; yaw times the longitudinal offset is what a bogie-end
-accelerometer feels). The simulator's sensors (Exudyn SensorBody at a local position) give the
-rigid-body value, which is what is used here.
+accelerometer feels). The simulator's sensors (the body's acceleration plus its angular
+acceleration times the sensor's lever arm) give the rigid-body value, which is what is used here.
 
 Signal processing follows UIC 518 / EN 14363 (GENSYS course notes on
 UIC 518, http://gensys.se/course/UIC518_tests.html): wheel forces low-pass 20 Hz, (sum Y)_2m as a
