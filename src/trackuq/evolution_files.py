@@ -61,7 +61,7 @@ def read_delta_warnings(path) -> list[str]:
 def read_noise_warnings(path, curvature_class: str) -> list[str]:
     """Warnings stored with the output-noise model of a class (none when absent)."""
     try:
-        with h5py.File(path, "r") as h5:
+        with h5py.File(path, "r", locking=False) as h5:
             if curvature_class not in h5:
                 return []
             group = h5[curvature_class]

@@ -196,7 +196,7 @@ class GlobalModel:
     def load(cls, path: str | os.PathLike) -> GlobalModel:
         """Read a model written by :meth:`save`; a foreign or incomplete file raises DataError."""
         try:
-            f = h5py.File(path, "r")
+            f = h5py.File(path, "r", locking=False)
         except OSError as exc:
             raise DataError(f"{path}: cannot open as HDF5 global model ({exc})") from exc
         with f:

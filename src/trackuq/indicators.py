@@ -489,7 +489,7 @@ def read_signals_h5(path) -> tuple[Indicators, dict[str, Any]]:
     import h5py
 
     try:
-        h5 = h5py.File(path, "r")
+        h5 = h5py.File(path, "r", locking=False)
     except OSError as err:
         raise DataError(f"{path}: not a readable HDF5 file ({err})") from err
     with h5:

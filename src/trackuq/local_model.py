@@ -548,7 +548,7 @@ def load_local_samples(path: str | os.PathLike) -> dict:
     """Read :func:`save_local_samples` output: dict with coords, stretch, tau, delta, seed,
     eta_meas (or None)."""
     try:
-        f = h5py.File(path, "r")
+        f = h5py.File(path, "r", locking=False)
     except OSError as exc:
         raise DataError(f"{path}: cannot open as HDF5 local samples ({exc})") from exc
     with f:

@@ -132,7 +132,7 @@ def save_chunk(path, result: ChunkResult, **attrs) -> None:
 
 
 def load_chunk(path) -> ChunkResult:
-    with h5py.File(path, "r") as f:
+    with h5py.File(path, "r", locking=False) as f:
         t = f["table"]
         data = {}
         for col in SAVED_COLUMNS:

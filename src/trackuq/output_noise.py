@@ -634,7 +634,7 @@ def write_models(path, models: dict[str, OutputNoiseModel]) -> None:
 def read_model(path, curvature_class: str) -> OutputNoiseModel:
     """Read the model of one class; DataError if the file or the class is missing."""
     try:
-        h5 = h5py.File(path, "r")
+        h5 = h5py.File(path, "r", locking=False)
     except (FileNotFoundError, OSError) as err:
         raise DataError(f"{path}: cannot open the output-noise model file ({err})") from err
     with h5:

@@ -169,7 +169,7 @@ def _warning_list(value) -> list[str]:
 def _noise_rows(noise_paths: dict[str, str]) -> tuple[list[dict], list[str]]:
     rows, notes = [], []
     for _key, path in noise_paths.items():
-        with h5py.File(path, "r") as f:
+        with h5py.File(path, "r", locking=False) as f:
             for name, grp in f.items():
                 attrs = grp.attrs
                 n_pairs = (int(attrs["n_pairs"]) if "n_pairs" in attrs
