@@ -457,7 +457,6 @@ class TrainModel:
             return mc
 
         self._kern = kern
-        self._force_uf = force_uf                                     # (benchmarks)
         force_uf(None, 0.0, 0, np.zeros(n_all), np.zeros(n_all))       # compile / load cache
         jacobian_uf(None, 0.0, 0, np.zeros(n_all), np.zeros(n_all), 1.0, 1.0)
         counter[:] = 0
