@@ -112,6 +112,9 @@ class TrainModel:
         #: Exudyn SimulationSettings overrides {"timeIntegration.newton.x": value}, applied last
         #: in :meth:`solve` (benchmarks comparing solver settings)
         self.solver_overrides = {}
+        #: period (s) of the states :meth:`solve` stores for a restart (:meth:`snapshot_before`)
+        self.snapshot_dt = 0.05
+        self.snapshots = []
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
         self._keep = []
@@ -623,10 +626,27 @@ class TrainModel:
             if self.record_bumpstops:
                 self._sample_bumpstops(q_all[self.bump_ltg])
             self.next_out += self.sample_dt
+            if t >= self.next_snapshot - 1e-9:
+                self.snapshots.append((t, q_all, mbs.systemData.GetODE2Coordinates_t(),
+                                       mbs.systemData.GetODE2Coordinates_tt()))
+                self.next_snapshot += self.snapshot_dt
         return True
 
-    def solve(self, t_end: float, h: float | None = None) -> None:
-        """Run from the initial state to t_end with generalized-alpha (step h, default self.h)."""
+    def snapshot_before(self, t: float) -> tuple:
+        """The last stored state of the previous solve at or before t (its start if none):
+        (time, ODE2 coordinates, velocities, accelerations), to restart :meth:`solve` from."""
+        times = [s[0] for s in self.snapshots]
+        j = int(np.searchsorted(times, t + 1e-9, side="right")) - 1
+        return self.snapshots[max(j, 0)]
+
+    def solve(self, t_end: float, h: float | None = None,
+              start: tuple | None = None) -> None:
+        """Run from the initial state to t_end with generalized-alpha (step h, default self.h).
+
+        ``start``: (t0, q, v, a), a state of every ODE2 coordinate at time t0 (a snapshot of an
+        earlier solve, :meth:`snapshot_before`; a may be None) to run from instead; the records
+        then start at t0. Every ``snapshot_dt`` (a multiple of the output period) the state is
+        stored in :attr:`snapshots`, the first one being the start."""
         h = self.h if h is None else float(h)
         self.h = h
         sim = self.veh.simulation
@@ -639,30 +659,36 @@ class TrainModel:
         self.sample_dt = h if self.sample_factor > 1 else self.out_dt
         self.out_t, self.out_w, self.out_n, self.out_y = [], [], [], []
         self.out_bump = []
-        self.next_out = 0.0
+        mbs = self.mbs
+        initial = (mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial),
+                   mbs.systemData.GetODE2Coordinates_t(configuration=exu.ConfigurationType.Initial))
+        t0, q_all, v_all, a_all = (0.0, *initial, None) if start is None else start
+        t0 = float(t0)
+        k_snap = self.snapshot_dt / self.out_dt
+        if abs(k_snap - round(k_snap)) > 1e-6 or round(k_snap) < 1:
+            raise ValueError(f"snapshot period {self.snapshot_dt} s must be a multiple of the "
+                             f"output period {self.out_dt} s")
+        if start is not None and abs(t0 / self.out_dt - round(t0 / self.out_dt)) > 1e-6:
+            raise ValueError(f"start time {t0} s must be on the output grid ({self.out_dt} s)")
         self.kappa[:] = 0.0
         self.ext[:] = 0.0
         if self.curved:
-            self._set_curve(0.0)
-        mbs = self.mbs
-        # the initial sample (t = 0) from the initial state
-        q0 = np.array([mbs.GetNodeParameter(n, "initialCoordinates") for n in self.ws_nodes]).ravel()
-        v0 = np.array([mbs.GetNodeParameter(n, "initialCoordinates_t") for n in self.ws_nodes]).ravel()
-        for extra in ([self.track_node] if self.flexible else []) + ([self.spin_node] if self.spin_dof else []):
-            q0 = np.concatenate([q0, mbs.GetNodeParameter(extra, "initialCoordinates")])
-            v0 = np.concatenate([v0, mbs.GetNodeParameter(extra, "initialCoordinates_t")])
-        self._sample(0.0, q0, v0)
+            self._set_curve(t0)
+        # the first sample (t0) from the starting state
+        self._sample(t0, q_all[self.ltg], v_all[self.ltg])
         if self.record_bumpstops:
-            self._sample_bumpstops(np.array([mbs.GetNodeParameter(n, "initialCoordinates")
-                                             for n in self.bump_nodes]).ravel())
-        self.next_out = self.sample_dt
+            self._sample_bumpstops(q_all[self.bump_ltg])
+        self.next_out = t0 + self.sample_dt
+        self.snapshots = [(t0, q_all, v_all, a_all)]
+        self.next_snapshot = t0 + self.snapshot_dt
         ss = exu.SimulationSettings()
         ss.solution.file.write = False
         ss.solution.sensors.writePeriod = self.sample_dt
         ss.solution.file.writeInitialValues = True
         ti = ss.timeIntegration
+        ti.startTime = t0
         ti.endTime = float(t_end)
-        ti.numberOfSteps = int(round(t_end / h))
+        ti.numberOfSteps = int(round((t_end - t0) / h))
         ti.verboseMode = int(self.veh.simulation.get("verbose", 0))
         ti.generalizedAlpha.spectralRadius = float(sim.get("spectral_radius", 0.8))
         ti.newton.useModifiedNewton = True
@@ -684,7 +710,25 @@ class TrainModel:
             for part in head:
                 obj = getattr(obj, part)
             setattr(obj, last, value)
-        mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        if start is None:
+            mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+            return
+        # a restart: the stored state with its accelerations (generalized-alpha would otherwise
+        # start from accelerations solved at t0, a small extra transient), then the initial
+        # state back for the next run
+        sd, Initial = mbs.systemData, exu.ConfigurationType.Initial
+        a_init = sd.GetODE2Coordinates_tt(configuration=Initial)
+        sd.SetODE2Coordinates(list(q_all), configuration=Initial)
+        sd.SetODE2Coordinates_t(list(v_all), configuration=Initial)
+        if a_all is not None:
+            sd.SetODE2Coordinates_tt(list(a_all), configuration=Initial)
+            ss.timeIntegration.generalizedAlpha.computeInitialAccelerations = False
+        try:
+            mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        finally:
+            sd.SetODE2Coordinates(list(initial[0]), configuration=Initial)
+            sd.SetODE2Coordinates_t(list(initial[1]), configuration=Initial)
+            sd.SetODE2Coordinates_tt(list(a_init), configuration=Initial)
 
     def settle_in_curve(self, duration_s: float, damping_scale: float = 10.0) -> None:
         """Start every later run from the quasi-static state in the full curve.

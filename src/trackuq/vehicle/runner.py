@@ -1,9 +1,13 @@
 """TrainSimulator: one assembled train model, many track realizations, with step control.
 
 The Exudyn model is built once; :meth:`TrainSimulator.run` writes a new realization into the
-rail tables the compiled model points at and reruns from the same initial state, which gives
-the same result as a fresh build. Outputs are unfiltered SI signals at the output rate, each
-with the track position s of its body (0 at the stretch start, negative in the lead-in).
+rail tables the compiled model points at and reruns from the same state, which gives the same
+result as a fresh build. The lead-in is shared: the model runs once on perfect track until
+wheelset 1 is ``LEAD_MARGIN_M`` before the irregularities' taper, and every realization starts
+from that state with those records in front (measured on the default consist at 300 km/h, S0007
+at tau_12 and German low- and high-interference track: c_1..c_9 within 5e-6 of a run through the
+lead-in). Outputs are unfiltered SI signals at the output rate, each with the track position s of
+its body (0 at the stretch start, negative in the lead-in).
 
 Channels are named by the caller (``channels``): ``ws{n}_Y_L``, ``ws{n}_Y_R``, ``ws{n}_Q_L``,
 ``ws{n}_Q_R`` for the wheel forces of wheelset n, ``{sensor}_lat_acc``, ``{sensor}_vert_acc``,
@@ -18,9 +22,13 @@ track-shift force, positive to the left.
 Step control (no indicator may depend on the time step): every run is made at
 ``simulation.step_s`` h. A run that passes a *severe contact event* (a 2 m mean flange-side
 Y/Q above ``STEP_CHECK_MAX_YQ`` on the stretch, a wheel unloaded below
-``STEP_CHECK_MIN_Q_RATIO`` of its static load at any instant, or a failed solve) is repeated at h/2, h/4, ... down to ``simulation.min_step_s`` until its
-figures (the caller's ``figures(response)``, default :func:`force_figures`) change by less than
-``simulation.step_tolerance`` between two steps; the finest run is kept. A step finer than the
+``STEP_CHECK_MIN_Q_RATIO`` of its static load at any instant, or a failed solve) is refined at
+h/2, h/4, ... down to ``simulation.min_step_s`` until its figures (the caller's
+``figures(response)``, default :func:`force_figures`) change by less than
+``simulation.step_tolerance`` between two steps; the finest run is kept. A refined run restarts
+from the state the run at h stored ``REFINE_LEAD_S`` before its first contact event (flange
+contact, or a wheel below ``EVENT_UNLOADED`` of its static load) and keeps the records before
+it (a failed run is refined from the start). A step finer than the
 output period is sampled at every step and anti-aliased to the output rate (the wheel on its
 contact spring rings near 400 Hz; sampling it plainly made the 20 Hz-filtered peaks scatter by
 2-4 % between steps). The criterion was measured on the default consist at 300 km/h against
@@ -67,8 +75,28 @@ _ACC_COMPONENT = {"long": 0, "lat": 1, "vert": 2}
 #: margin and still repeats 2 of the 19 stretches.
 STEP_CHECK_MAX_YQ = 0.6
 STEP_CHECK_MIN_Q_RATIO = 0.25
-#: A flange zone carrying more than this normal force (N) is reported as flange contact.
+#: A run with a severe event is refined from the state stored at least REFINE_LEAD_S before its
+#: first contact event (flange contact or unloading, see EVENT_FLANGE_N): up to there the wheels
+#: ran on their treads at more than half their static loads, where the step is right. Not from
+#: the first severe event: with the cone law on rigid track over an 8 mm defect the run at h
+#: first passed 0.25 Q0 0.8 s after a flange impact that lifts the wheel at h/4 (refined from
+#: the severe event only, its figures stayed 2.3 % off those at h/4).
+#: Measured on German high-interference track (default consist, 300 km/h): a restart from a
+#: stored state departs from the continuous run by at most 0.7 kN in a wheel load, fading
+#: below 20 N within 0.25 s (the step's own effect there is several kN per sample).
+REFINE_LEAD_S = 0.1
+#: A restarted run's samples are used from this long after its start to this long before its end:
+#: the reach of the anti-aliasing filter of a step finer than the output period (scipy's FIR
+#: decimation, 20 taps per side at any factor: 25 ms at 400 Hz).
+SPLICE_EDGE_S = 0.03
+#: Every run starts from the state of a shared run on perfect track when wheelset 1 is this far
+#: (m) before the irregularities' taper: the band limit (6th-order Butterworth at 2 m, forward
+#: and backward) and the rail splines carry a realization less than this far ahead of its taper.
+LEAD_MARGIN_M = 10.0
+#: A flange zone carrying more than this normal force (N) is reported as flange contact, a
+#: wheel below this fraction of its static load as unloaded.
 EVENT_FLANGE_N = 2000.0
+EVENT_UNLOADED = 0.5
 #: Floors of the relative change of the step-control figures (forces N, accelerations m/s^2).
 FIGURE_FLOOR_N = 1000.0
 
@@ -190,6 +218,37 @@ class TrainSimulator:
         if not starts:
             starts = [self._ws_s0[0]]
         self.t_end = math.ceil(((design.length_m - min(starts)) / self.V + run_out) * self.fs) / self.fs
+        self._lead = self._lead_in(taper)
+
+    def _lead_in(self, taper: float):
+        """The shared lead-in: the run on perfect track until wheelset 1 is LEAD_MARGIN_M before
+        the irregularities' taper (rounded down to the model's snapshot period), its records and
+        its end state; None when that is under one snapshot period. Every run starts from this
+        state: up to there every wheel has run on rails that no realization changes."""
+        m = self.model
+        t_lead = (-taper - LEAD_MARGIN_M - self.s_front0) / self.V
+        t_lead = math.floor(t_lead / m.snapshot_dt + 1e-9) * m.snapshot_dt
+        if t_lead < m.snapshot_dt or t_lead >= self.t_end:
+            return None
+        self.rails.set_irregularities(np.zeros((4, self.rails.n_points)))
+        m.solve(t_lead, self.h)
+        state = m.snapshots[-1]
+        if abs(state[0] - t_lead) > 1e-9:
+            raise RuntimeError(f"lead-in: the last stored state is at {state[0]} s, not {t_lead} s")
+        resp = self._collect(0.0)
+        n = int(round(t_lead * self.fs))
+        channels = {k: (sv[:n], v[:n]) for k, (sv, v) in resp.channels.items()}
+        info = {k: v[:n] for k, v in resp.info.items()}
+        return state, RawResponse("ok", "", self.fs, resp.t[:n], channels, info=info)
+
+    def _after_lead(self, piece: RawResponse) -> RawResponse:
+        """A run started from the shared lead-in's end state with the lead-in's records before."""
+        _, lead = self._lead
+        channels = {k: (np.concatenate([sv, piece.channels[k][0]]),
+                        np.concatenate([v, piece.channels[k][1]]))
+                    for k, (sv, v) in lead.channels.items()}
+        info = {k: np.concatenate([v, piece.info[k]]) for k, v in lead.info.items()}
+        return RawResponse("ok", "", self.fs, np.concatenate([lead.t, piece.t]), channels, info=info)
 
     # ------------------------------------------------------------------
     def static_wheel_loads(self) -> np.ndarray:
@@ -205,52 +264,77 @@ class TrainSimulator:
         f = force_figures(resp, self.design.length_m)
         return f, np.full(f.size, FIGURE_FLOOR_N)
 
-    def _attempt(self, t_end: float, h: float):
+    def _attempt(self, t_end: float, h: float, start: tuple | None = None):
         c0, w0 = time.process_time(), time.perf_counter()
         err, resp = "", None
         try:
-            self.model.solve(t_end, h)
-            resp = self._collect()
+            self.model.solve(t_end, h, start=start)
+            resp = self._collect(0.0 if start is None else float(start[0]))
             bad = [k for k, (_, v) in resp.channels.items() if not np.all(np.isfinite(v))]
             if bad:
                 err = f"non-finite values in {', '.join(bad[:4])}"
         except Exception as exc:          # Exudyn raises RuntimeError/ValueError on divergence
             err = f"{type(exc).__name__}: {str(exc).strip()[:200]}"
-        return resp, err, dict(h=h, cpu_s=time.process_time() - c0,
-                               wall_s=time.perf_counter() - w0, error=err)
+        rec = dict(h=h, cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - w0, error=err)
+        if start is not None:
+            rec["from_s"] = round(float(start[0]), 6)
+        return resp, err, rec
 
     def run(self, irregularities_mm, t_end: float | None = None) -> RawResponse:
         """Simulate one realization: (4, N_s+1) mm, channels lateral, vertical, cant, gauge, with
         the step control of the module docstring."""
         self.rails.set_irregularities(irregularities_mm)
         t_end = self.t_end if t_end is None else float(t_end)
-        tries, h = [], self.h
-        best, best_fig, best_h, trigger, change, converged = None, None, None, "", float("nan"), False
-        err = ""
-        while True:
-            resp, err, rec = self._attempt(t_end, h)
-            if not err:
-                fig, floor = self._figures(resp)
-                rec["events"], q_instant = self._events()
-                self._safety(resp)
-                rec["max_YQ"], rec["min_Q_ratio"] = resp.max_YQ, resp.min_Q_ratio
-                if best is None:
-                    trigger = self._severe(resp, q_instant)
-                    converged = not trigger
-                else:
-                    change = relative_change(best_fig, fig, floor)
-                    rec["change"] = change
-                    converged = change <= self.step_tolerance
-                best, best_fig, best_h = resp, fig, h
-            elif best is None:
-                trigger = trigger or "solver failed"
-            tries.append(rec)
-            if converged or 0.5 * h < self.min_h * (1.0 - 1e-9):
-                break
+        m = self.model
+        lead = self._lead if self._lead is not None and t_end > self._lead[0][0] else None
+        coarse, err, rec = self._attempt(t_end, self.h, None if lead is None else lead[0])
+        if lead is not None and not err:
+            coarse = self._after_lead(coarse)
+        tries = [rec]
+        trigger, change, converged = "", float("nan"), False
+        best, best_fig, best_h, start = None, None, None, None
+        if err:
+            trigger = "solver failed"
+        else:
+            best, best_h = coarse, self.h
+            best_fig, floor = self._figures(coarse)
+            self._safety(coarse)
+            events, q_instant = self._events(coarse)
+            rec.update(events=events, max_YQ=coarse.max_YQ, min_Q_ratio=coarse.min_Q_ratio)
+            trigger = self._severe(coarse, q_instant)
+            converged = not trigger
+            if trigger and 0.5 * self.h >= self.min_h * (1.0 - 1e-9):
+                t_first = self._event_times(coarse)
+                t_first = t_first[0] if t_first.size else 0.0
+                start = m.snapshot_before(t_first - REFINE_LEAD_S)
+        h = self.h
+        while not converged and 0.5 * h >= self.min_h * (1.0 - 1e-9):
+            # refine the run from the state stored before its first contact event (from the
+            # start if the run at h failed), see REFINE_LEAD_S
             h *= 0.5
-        self.model.h = self.h
+            piece, err, rec = self._attempt(t_end, h, start)
+            tries.append(rec)
+            if err:
+                continue
+            resp = piece if start is None else self._splice(coarse, piece)
+            fig, floor = self._figures(resp)
+            self._safety(resp)
+            events, q_instant = self._events(resp)
+            rec.update(events=events, max_YQ=resp.max_YQ, min_Q_ratio=resp.min_Q_ratio)
+            if best is None:
+                # the first run that succeeded, at a finer step: kept unless it has events too
+                severe = self._severe(resp, q_instant)
+                trigger = "; ".join(filter(None, [trigger, severe]))
+                converged = not severe
+            else:
+                change = relative_change(best_fig, fig, floor)
+                rec["change"] = change
+                converged = change <= self.step_tolerance
+            best, best_fig, best_h = resp, fig, h
+        m.h = self.h
         control = dict(steps_s=[r["h"] for r in tries], changes=[r.get("change") for r in tries],
                        trigger=trigger, events=tries[-1].get("events", ""),
+                       refined_from_s=None if start is None else round(float(start[0]), 6),
                        verified=len(tries) > 1 and best is not None and np.isfinite(change),
                        converged=bool(converged), tolerance=self.step_tolerance)
         if best is None:
@@ -258,11 +342,12 @@ class TrainSimulator:
             return RawResponse("diverged", f"diverged at every step tried ({steps} s): {err}",
                                self.fs, np.zeros(0), {},
                                info=dict(tries=tries, t_end=t_end, step_control=control))
-        best.info.pop("_wf", None)
+        for k in [k for k in best.info if k.startswith("_")]:
+            best.info.pop(k)
         best.info = dict(tries=tries, t_end=t_end, time_step_s=best_h, retried=len(tries) > 1,
                          step_control=control)
         if not converged:
-            note = (f"step control: figures still changed by {change:.1%} at h = {tries[-1]['h']:g} s"
+            note = (f"step control: figures still changed by {change:.1%} at h = {best_h:g} s"
                     if np.isfinite(change) else "step control: no finer run succeeded")
             best.reason = "; ".join(filter(None, [best.reason, note]))
         return best
@@ -277,37 +362,70 @@ class TrainSimulator:
             out.append(f"wheel load down to {q_instant:.2f} Q0 < {STEP_CHECK_MIN_Q_RATIO} Q0")
         return "; ".join(out)
 
+    def _event_times(self, resp: RawResponse) -> np.ndarray:
+        """When the contact events of a run happen: the instants of flange contact (a flange
+        zone above EVENT_FLANGE_N) or of a wheel below EVENT_UNLOADED of its static load, and
+        the centres of the 2 m windows whose flange-side Y/Q is above STEP_CHECK_MAX_YQ."""
+        wf, t = resp.info["_wf"], resp.t
+        q0 = self.vehicle.wheel_load[np.array(self.model.ws_numbers) - 1]
+        qr = (wf[:, :, :, 2] / q0[None, :, None]).min(axis=(1, 2))
+        times = [t[(qr < EVENT_UNLOADED) | (resp.info["_flange"] > EVENT_FLANGE_N)]]
+        times += [tc[yq > STEP_CHECK_MAX_YQ] for _, _, tc, yq, _ in self._flange_yq(wf, t)]
+        return np.sort(np.concatenate(times))
+
+    def _splice(self, base: RawResponse, piece: RawResponse) -> RawResponse:
+        """``base`` with the samples of ``piece`` (a run restarted from a state of base's run, on
+        the same output grid) where piece is valid: from SPLICE_EDGE_S after its start (the reach
+        of the anti-aliasing filter) to SPLICE_EDGE_S before its end, or to base's end."""
+        i0 = int(round(piece.t[0] * self.fs))
+        n = min(len(piece.t), len(base.t) - i0)
+        e = int(math.ceil(SPLICE_EDGE_S * self.fs))
+        lo, hi = e, (n if i0 + n >= len(base.t) else n - e)
+        info = {k: v.copy() for k, v in base.info.items() if k.startswith("_")}
+        if hi <= lo:
+            return RawResponse("ok", "", self.fs, base.t, dict(base.channels), info=info)
+        sl, sp = slice(i0 + lo, i0 + hi), slice(lo, hi)
+        channels = {}
+        for name, (s, v) in base.channels.items():
+            v = v.copy()
+            v[sl] = piece.channels[name][1][sp]
+            channels[name] = (s, v)
+        for k in info:
+            info[k][sl] = piece.info[k][sp]
+        return RawResponse("ok", "", self.fs, base.t, channels, info=info)
+
     # ------------------------------------------------------------------
-    def _events(self) -> tuple[str, float]:
-        """Contact events of the last solve (flange contact, strong unloading) and the lowest
+    def _events(self, resp: RawResponse) -> tuple[str, float]:
+        """Contact events of a run (flange contact, strong unloading) and the lowest
         instantaneous wheel load over the run relative to its static value."""
-        m = self.model
         out = []
-        zn = m.zone_normal_forces()
-        if zn.size and len(m.flange_zones):
-            fl = zn[:, :, :, m.flange_zones].max()
-            if fl > EVENT_FLANGE_N:
-                out.append(f"flange contact {fl / 1e3:.1f} kN")
-        _, wf = m.wheel_forces()
-        q0 = self.vehicle.wheel_load[np.array(m.ws_numbers) - 1]
+        fl = float(resp.info["_flange"].max()) if resp.info["_flange"].size else 0.0
+        if fl > EVENT_FLANGE_N:
+            out.append(f"flange contact {fl / 1e3:.1f} kN")
+        wf = resp.info["_wf"]
+        q0 = self.vehicle.wheel_load[np.array(self.model.ws_numbers) - 1]
         qmin = (wf[:, :, :, 2] / q0[None, :, None]).min() if wf.size else 1.0
-        if qmin < 0.5:
+        if qmin < EVENT_UNLOADED:
             out.append(f"wheel unloaded to {qmin:.2f} Q0")
         return "; ".join(out), float(qmin)
 
-    def _collect(self) -> RawResponse:
+    def _collect(self, t0: float = 0.0) -> RawResponse:
+        """The last solve's records on the output grid from t0: channels, and in ``info`` the
+        wheel forces ``_wf`` (n, nW, 2, 3) and the largest flange-zone normal force ``_flange``
+        (n,) for the step control."""
         m = self.model
         tw, wf = m.wheel_forces()
         first = next((k for k in m.sensors if not k.endswith("__rotation")), None)
         t_last = tw[-1] if first is None else min(tw[-1], m.sensor(first)[-1, 0])
         # uniform output grid; an adaptive step reduction can put samples off the grid, so
         # every signal is interpolated onto it when its times differ
-        n = int(np.floor(t_last * self.fs + 1e-6)) + 1
-        t = np.arange(n) / self.fs
+        i0 = int(round(t0 * self.fs))
+        n = int(np.floor((t_last - t0) * self.fs + 1e-6)) + 1
+        t = (i0 + np.arange(n)) / self.fs
         k = m.sample_factor
-        fine = np.arange((n - 1) * k + 1) * (m.sample_dt if k > 1 else 1.0 / self.fs)
+        fine = t[0] + np.arange((n - 1) * k + 1) * (m.sample_dt if k > 1 else 1.0 / self.fs)
 
-        def on_grid(times, values):
+        def on_grid(times, values, decimate=True):
             if times.shape[0] >= fine.size and np.max(np.abs(times[:fine.size] - fine)) < 1e-9:
                 values = values[:fine.size]
             else:
@@ -316,11 +434,17 @@ class TrainSimulator:
                                   axis=-1).reshape((fine.size,) + values.shape[1:])
             if k == 1:
                 return values
+            if not decimate:               # the largest value of each output period
+                return np.maximum.reduceat(values, np.arange(0, fine.size, k), axis=0)[:n]
             # a step finer than the output period resolves contact modes above the output
             # Nyquist frequency (the wheel on its contact spring, ~400 Hz): anti-alias before
             # keeping every k-th sample, as a recording system does
             return signal.decimate(values, k, ftype="fir", axis=0, zero_phase=True)[:n]
 
+        zn = m.zone_normal_forces()
+        flange = (zn[..., m.flange_zones].reshape(len(zn), -1).max(axis=1)
+                  if zn.size and len(m.flange_zones) else np.zeros(len(tw)))
+        flange = on_grid(tw, flange, decimate=False)
         wf = on_grid(tw, wf)
         channels = {}
         for name, (key, comp, s0) in self._acc_ch.items():
@@ -331,39 +455,41 @@ class TrainSimulator:
                 ang = on_grid(rot[:, 0], rot[:, 1 + (0 if comp == 1 else 1)])
                 a = a + (G if comp == 1 else -G) * np.sin(ang)
             channels[name] = (s0 + self.V * t, a)
-        self._wf, self._tw = wf, t
         for name, (num, what, side) in self._wheel_ch.items():
             s = self._ws_s0[num - 1] + self.V * t
             i = num - 1
             channels[name] = (s, -wf[:, i, side, 1] if what == "Y" else wf[:, i, side, 2].copy())
-        resp = RawResponse("ok", "", self.fs, t.copy(), channels)
-        resp.info["_wf"] = wf
-        return resp
+        return RawResponse("ok", "", self.fs, t, channels, info={"_wf": wf, "_flange": flange})
 
-    def _safety(self, resp: RawResponse) -> None:
-        saf = self.vehicle.safety
-        wf, tw = resp.info["_wf"], resp.t
-        nwin = max(1, int(round(float(saf["window_m"]) / (self.V / self.fs))))
+    def _flange_yq(self, wf: np.ndarray, t: np.ndarray):
+        """For each wheel over the stretch: (wheelset index, side, times, 2 m sliding mean of the
+        flange-side Y/Q (nan where Q < 0.05 Q0), 2 m sliding mean of Q/Q0)."""
+        nwin = max(1, int(round(float(self.vehicle.safety["window_m"]) / (self.V / self.fs))))
         kern = np.ones(nwin) / nwin
         Q0 = self.vehicle.wheel_load
-        max_yq, min_q, where = 0.0, np.inf, ""
         for i in range(wf.shape[1]):
-            s = self._ws_s0[i] + self.V * tw
+            s = self._ws_s0[i] + self.V * t
             sel = (s >= 0.0) & (s <= self.design.length_m)
             if sel.sum() < nwin:
                 continue
+            tc = t[sel][nwin // 2:nwin // 2 + sel.sum() - nwin + 1]
             for side, sgn, lab in ((0, 1.0, "L"), (1, -1.0, "R")):
                 Y = np.convolve(-sgn * wf[sel, i, side, 1], kern, "valid")   # outward on own rail
                 Q = np.convolve(wf[sel, i, side, 2], kern, "valid")
-                qr = Q.min() / Q0[i]
-                if qr < min_q:
-                    min_q = qr
                 ok = Q > 0.05 * Q0[i]
-                if ok.any():
-                    yq = float(np.max(Y[ok] / Q[ok]))
-                    if yq > max_yq:
-                        max_yq, where = yq, f"wheelset {i + 1} {lab}"
+                yq = np.full(Q.shape, np.nan)
+                yq[ok] = Y[ok] / Q[ok]
+                yield i, lab, tc, yq, Q / Q0[i]
+
+    def _safety(self, resp: RawResponse) -> None:
+        saf = self.vehicle.safety
+        max_yq, min_q, where = 0.0, np.inf, ""
+        for i, lab, _, yq, qr in self._flange_yq(resp.info["_wf"], resp.t):
+            min_q = min(min_q, float(qr.min()))
+            if np.any(np.isfinite(yq)) and np.nanmax(yq) > max_yq:
+                max_yq, where = float(np.nanmax(yq)), f"wheelset {i + 1} {lab}"
         resp.max_YQ, resp.min_Q_ratio = max_yq, float(min_q)
+        resp.status, resp.reason = "ok", ""
         reasons = []
         if max_yq > float(saf["max_YQ"]):
             reasons.append(f"Y/Q {max_yq:.2f} > {float(saf['max_YQ']):.2f} ({where})")

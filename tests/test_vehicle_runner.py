@@ -1,0 +1,116 @@
+"""How a run is made: the shared lead-in, the restart from a stored state, the refinement of a
+run with contact events from a state stored before them. Each can
+fail: a lead-in computed on a realization's rails makes a run depend on the one before it; a
+restart that misses the state, its velocities or its time departs by the static wheel load; a
+refinement from the start or without the coarse records changes the samples before the events."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from trackuq.monte_carlo import make_simulator
+from trackuq.synthetic import reference_spectrum_track
+from trackuq.vehicle import TrackDesign, load_vehicle
+from trackuq.vehicle import runner
+
+VEHICLE = "config/vehicles/tgv_4car.yaml"
+L = 200.0
+
+
+@pytest.fixture(scope="module")
+def veh():
+    return load_vehicle(VEHICLE)
+
+
+@pytest.fixture(scope="module")
+def sim(veh):
+    return make_simulator(veh, TrackDesign("tangent", L), 0.5, 300.0)
+
+
+def lateral_defect(amplitude_mm=8.0, defect_m=30.0, start_m=50.0, step=0.5):
+    s = np.arange(0.0, L + 1e-9, step)
+    irr = np.zeros((4, s.size))
+    sel = (s >= start_m) & (s <= start_m + defect_m)
+    irr[0, sel] = 0.5 * amplitude_mm * (1 - np.cos(2 * np.pi * (s[sel] - start_m) / defect_m))
+    return irr
+
+
+def test_runs_from_the_shared_lead_in_do_not_depend_on_the_run_before(veh, sim):
+    """The same realization gives bitwise the same response on a fresh simulator and after
+    another realization, and agrees with a run through the lead-in within 1e-4."""
+    rough, other = (reference_spectrum_track("high", L, seed) for seed in (1, 2))
+    t_lead = sim._lead[0][0]
+    assert 1.0 < t_lead < (-sim.rails.taper - sim.s_front0) / sim.V
+    fresh = make_simulator(veh, TrackDesign("tangent", L), 0.5, 300.0).run(rough)
+    sim.run(other)
+    again = sim.run(rough)
+    assert again.t.size == fresh.t.size
+    for name, (_, v) in fresh.channels.items():
+        assert np.array_equal(v, again.channels[name][1]), name
+    lead = sim._lead
+    try:
+        sim._lead = None                  # through the lead-in, from t = 0
+        through = sim.run(rough)
+    finally:
+        sim._lead = lead
+    a, floors = sim.figures(fresh)
+    b, _ = sim.figures(through)
+    assert runner.relative_change(a, b, floors) < 1e-4
+    # before the lead-in's end the records are the perfect track's, whatever the realization
+    n = int(round(t_lead * sim.fs))
+    for name, (_, v) in fresh.channels.items():
+        assert np.array_equal(v[:n], sim._lead[1].channels[name][1]), name
+
+
+def test_a_restart_from_a_stored_state_continues_the_run(sim):
+    m = sim.model
+    sim.rails.set_irregularities(reference_spectrum_track("low", L, 1))
+    t_end = 4.0
+    m.solve(t_end)
+    _, w = m.wheel_forces()
+    w = w.copy()
+    start = m.snapshot_before(2.52)
+    assert start[0] == pytest.approx(2.5)
+    m.solve(t_end, start=start)
+    t2, w2 = m.wheel_forces()
+    i0 = int(round(start[0] * sim.fs))
+    assert t2[0] == pytest.approx(start[0]) and len(t2) == len(w) - i0
+    d = np.abs(w2 - w[i0:]).reshape(len(t2), -1).max(axis=1)
+    assert d[0] == 0.0                              # the stored state itself
+    q0 = sim.vehicle.wheel_load.min()
+    assert d.max() < 0.05 * q0                      # measured: 0.7-1.7 kN of 45-83 kN loads
+    # as the indicators see the forces (20 Hz low-pass): measured 270 N, against 1.3-1.8 kN
+    # between the runs at h and h/2 on the same track
+    sos = signal.butter(4, 20.0, fs=sim.fs, output="sos")
+    lp = signal.sosfiltfilt(sos, (w2 - w[i0:]).reshape(len(t2), -1), axis=0)
+    assert np.abs(lp).max() < 0.01 * q0
+    with pytest.raises(ValueError, match="output grid"):
+        m.solve(t_end, start=(2.501, *start[1:]))
+
+
+def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
+    """The cone law on rigid track over an 8 mm defect passes a severe event at h: the run is
+    refined from a state stored before the first flange contact, its earlier samples are the
+    run at h's, bitwise, and the later ones the finer run's."""
+    v = load_vehicle(VEHICLE, {"contact": {"geometry": "cone"}, "track": {"model": "rigid"}})
+    sim = make_simulator(v, TrackDesign("tangent", L), 0.5, 300.0)
+    irr = lateral_defect()
+    raw = sim.run(irr)
+    ctl = raw.info["step_control"]
+    assert ctl["trigger"] and len(ctl["steps_s"]) >= 2 and ctl["converged"]
+    t_from = ctl["refined_from_s"]
+    # the run at h alone, for comparison
+    sim.rails.set_irregularities(irr)
+    coarse, err, _ = sim._attempt(sim.t_end, sim.h, sim._lead[0])
+    assert not err
+    coarse = sim._after_lead(coarse)
+    first = sim._event_times(coarse)[0]
+    assert sim._lead[0][0] < t_from <= first - runner.REFINE_LEAD_S + 1e-9
+    assert t_from > first - runner.REFINE_LEAD_S - sim.model.snapshot_dt
+    k = int(round((t_from + runner.SPLICE_EDGE_S) * sim.fs))
+    name = "ws1_Q_L"
+    before, after = raw.channels[name][1][:k], raw.channels[name][1][k:]
+    assert np.array_equal(before, coarse.channels[name][1][:k])
+    assert not np.allclose(after, coarse.channels[name][1][k:], rtol=0, atol=100.0)
