@@ -1,8 +1,9 @@
 """How a run is made: the shared lead-in, the restart from a stored state, the refinement of a
-run with contact events from a state stored before them. Each can
+run with contact events from a state stored before them, the run-out of each channel. Each can
 fail: a lead-in computed on a realization's rails makes a run depend on the one before it; a
 restart that misses the state, its velocities or its time departs by the static wheel load; a
-refinement from the start or without the coarse records changes the samples before the events."""
+refinement from the start or without the coarse records changes the samples before the events;
+a run-out from the last body alone shortens the accelerometers' signal."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from scipy import signal
 
 from trackuq.monte_carlo import make_simulator
 from trackuq.synthetic import reference_spectrum_track
-from trackuq.vehicle import TrackDesign, load_vehicle
+from trackuq.vehicle import TrackDesign, TrainSimulator, load_vehicle
 from trackuq.vehicle import runner
 
 VEHICLE = "config/vehicles/tgv_4car.yaml"
@@ -114,3 +115,16 @@ def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
     before, after = raw.channels[name][1][:k], raw.channels[name][1][k:]
     assert np.array_equal(before, coarse.channels[name][1][:k])
     assert not np.allclose(after, coarse.channels[name][1][k:], rtol=0, atol=100.0)
+
+
+def test_the_run_ends_with_each_channels_run_out(veh):
+    design = TrackDesign("tangent", 100.0)
+    sim_cfg = veh.simulation
+    forces = TrainSimulator(veh, design, channels=("ws10_Q_L",))
+    s0 = forces._ws_s0[9]
+    assert forces.t_end == pytest.approx((100.0 - s0) / forces.V + float(sim_cfg["force_run_out_s"]),
+                                         abs=1.0 / forces.fs)
+    both = TrainSimulator(veh, design, channels=("ws10_Q_L", "coach2_lat_acc"))
+    s_acc = both._acc_ch["coach2_lat_acc"][2]
+    assert both.t_end == pytest.approx((100.0 - s_acc) / both.V + float(sim_cfg["run_out_s"]),
+                                       abs=1.0 / both.fs)

@@ -7,7 +7,9 @@ wheelset 1 is ``LEAD_MARGIN_M`` before the irregularities' taper, and every real
 from that state with those records in front (measured on the default consist at 300 km/h, S0007
 at tau_12 and German low- and high-interference track: c_1..c_9 within 5e-6 of a run through the
 lead-in). Outputs are unfiltered SI signals at the output rate, each with the track position s of
-its body (0 at the stretch start, negative in the lead-in).
+its body (0 at the stretch start, negative in the lead-in). A run ends when every accelerometer
+has ``simulation.run_out_s`` of signal past the stretch and every wheelset with recorded forces
+``simulation.force_run_out_s``.
 
 Channels are named by the caller (``channels``): ``ws{n}_Y_L``, ``ws{n}_Y_R``, ``ws{n}_Q_L``,
 ``ws{n}_Q_R`` for the wheel forces of wheelset n, ``{sensor}_lat_acc``, ``{sensor}_vert_acc``,
@@ -197,7 +199,8 @@ class TrainSimulator:
         self._wheel_ch, self._acc_ch = {}, {}
         self._ws_s0 = self.x_shift + np.array([veh.body(f"wheelset_{n}").x
                                                 for n in self.model.ws_numbers])
-        starts = []
+        starts, ends = [], []          # each channel's body position at t = 0, its run-out
+        force_run_out = float(sim["force_run_out_s"])
         for name in self.channels:
             mw, ma = _WHEEL_CHANNEL.match(name), _ACC_CHANNEL.match(name)
             if mw:
@@ -206,18 +209,22 @@ class TrainSimulator:
                     raise ValueError(f"channel {name!r}: the consist has wheelsets 1..{veh.n_wheelsets}")
                 self._wheel_ch[name] = (n, mw.group(2), 0 if mw.group(3) == "L" else 1)
                 starts.append(self._ws_s0[n - 1])
+                ends.append(force_run_out)
             elif ma and ma.group(1) in veh.sensors:
                 key = ma.group(1)
                 sd = veh.sensors[key]
                 s0 = self.x_shift + veh.body(sd["body"]).x + sd["position"][0]
                 self._acc_ch[name] = (key, _ACC_COMPONENT[ma.group(2)], s0)
                 starts.append(s0)
+                ends.append(run_out)
             else:
                 raise ValueError(f"channel {name!r}: expected ws<n>_<Y|Q>_<L|R> or "
                                  f"<sensor>_<lat|vert|long>_acc with a sensor of {sorted(veh.sensors)}")
         if not starts:
-            starts = [self._ws_s0[0]]
-        self.t_end = math.ceil(((design.length_m - min(starts)) / self.V + run_out) * self.fs) / self.fs
+            starts, ends = [self._ws_s0[0]], [run_out]
+        # the run ends when every channel has its run-out of signal past the stretch
+        t_end = max((design.length_m - s0) / self.V + r for s0, r in zip(starts, ends, strict=True))
+        self.t_end = math.ceil(t_end * self.fs) / self.fs
         self._lead = self._lead_in(taper)
 
     def _lead_in(self, taper: float):

@@ -171,7 +171,7 @@ properties:
   simulation:
     type: object
     additionalProperties: false
-    required: [step_s, min_step_s, step_tolerance, spectral_radius, newton_rel_tol, newton_abs_tol, newton_contractivity, output_hz, lead_in_s, run_out_s, taper_m, curve_ramp_s, curve_settle_s]
+    required: [step_s, min_step_s, step_tolerance, spectral_radius, newton_rel_tol, newton_abs_tol, newton_contractivity, output_hz, lead_in_s, run_out_s, force_run_out_s, taper_m, curve_ramp_s, curve_settle_s]
     properties:
       step_s: {$ref: "#/$defs/pos"}
       min_step_s: {$ref: "#/$defs/pos"}
@@ -183,7 +183,8 @@ properties:
       newton_max_iterations: {type: integer, minimum: 2, maximum: 50, description: "modified-Newton iterations before a new Jacobian (Exudyn maxModifiedNewtonIterations, default 8)"}
       output_hz: {$ref: "#/$defs/pos"}
       lead_in_s: {$ref: "#/$defs/nonneg"}
-      run_out_s: {$ref: "#/$defs/nonneg"}
+      run_out_s: {$ref: "#/$defs/nonneg", description: "signal after an accelerometer leaves the stretch (s)"}
+      force_run_out_s: {$ref: "#/$defs/nonneg", description: "signal after a wheelset with recorded forces leaves the stretch (s)"}
       taper_m: {$ref: "#/$defs/pos"}
       curve_ramp_s: {$ref: "#/$defs/nonneg"}
       curve_settle_s: {$ref: "#/$defs/nonneg"}
