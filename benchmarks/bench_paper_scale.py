@@ -9,8 +9,8 @@ Measured here, on the realizations a finished run wrote (default: `results/` of
     parses the workflow); the train model build (as run_vehicle.py builds it: numba cache load,
     curve settling);
   * per realization: the track rebuilt from its coordinates, the integration (the rail tables
-    and the band limit inside it) split into the lead-in
-    (before wheelset 1 reaches the stretch) and the rest, and inside the integration the
+    and the band limit inside it; every realization starts from the end of a lead-in on perfect
+    track run once per model build, whose cost is printed with the build), and inside it the
     contact kernel (numba), the Python glue of Exudyn's user functions, the per-step Python
     hooks (rail quadratics, curve loads, output sampling) and Exudyn's integrator (Newton
     iterations, Jacobians, sparse solves, connectors), then the indicators (filters, maxima).
@@ -24,7 +24,7 @@ config/cluster.yaml), from the measured per-realization mean and per-chunk overh
 other rules' CPU time read from the run's `results/benchmarks/` (same delta-search sizes).
 
     python benchmarks/bench_paper_scale.py [--results results] [--stretch S0007]
-        [--taus 0,6,12] [--per-tau 2] [--cores 2]
+        [--taus 0,6,12] [--per-tau 2] [--cores 2] [--repeat 3]
 
 CPU times are time.process_time() of this process (one thread) or getrusage of its children;
 wall times depend on the machine's load.
@@ -177,12 +177,15 @@ def instrumented_run(sim, track) -> dict:
         mbs.SetObjectParameter(idx, "forceUserFunction", force)
         mbs.SetPreStepUserFunction(pre)
         mbs.SetPostStepUserFunction(post)
+    t0 = m.out_t[0]
     c0 = time.process_time()
     for _ in range(5):
-        sim._safety(sim._collect())
+        resp = sim._collect(t0)
+        sim._safety(sim._after_lead(resp) if sim._lead is not None else resp)
     collect = (time.process_time() - c0) / 5
+    t_run = raw.info.get("t_end", sim.t_end) - t0
     return dict(total=total - acc["calls"] * per_wrap, n_rhs=int(m.n_rhs[0]) - n0,
-                n_out=len(m.out_t), n_steps=int(round(raw.info.get("t_end", sim.t_end) / sim.h)),
+                n_out=len(m.out_t), n_steps=int(round(t_run / sim.h)),
                 force=acc["force"] * 1e-9, hooks=(acc["pre"] + acc["post"]) * 1e-9, collect=collect,
                 retried=bool(raw.info.get("retried", False)))
 
@@ -210,6 +213,8 @@ def main() -> None:
     ap.add_argument("--taus", default="0,6,12")
     ap.add_argument("--per-tau", type=int, default=2, help="realizations timed per inspection")
     ap.add_argument("--cores", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs per realization, the least CPU time kept (a shared host's speed varies)")
     ap.add_argument("--line", action="store_true",
                     help="also one stretch per curvature class (model build and one run on its "
                          "recorded tau 0 geometry) and the whole line at paper size")
@@ -252,9 +257,15 @@ def main() -> None:
     build = time.process_time() - c0
     print(f"  train model build ({design.curvature_class})     {build:6.2f} CPU-s")
 
+    if sim._lead is not None:
+        t_lead = sim._lead[0][0]
+        c0 = time.process_time()
+        sim._lead_in(sim.rails.taper)
+        print(f"    of which the shared lead-in on perfect track ({t_lead:.2f} s simulated, once "
+              f"per build)  {time.process_time() - c0:.2f} CPU-s")
+
     # ---- per realization
-    t_lead = -sim.s_front0 / sim.V
-    parts = {k: [] for k in ("prepare", "run", "indicators", "lead_in")}
+    parts = {k: [] for k in ("prepare", "run", "indicators")}
     probes, statuses = [], []
     for tau in taus:
         coords = local_model.load_local_samples(
@@ -262,46 +273,46 @@ def main() -> None:
         for i in range(min(args.per_tau, len(coords))):
             c0 = time.process_time()
             track = local_model.rebuild_track(gm, coords[i])
-            c1 = time.process_time()
-            raw = sim.run(track)
-            c2 = time.process_time()
+            parts["prepare"].append(time.process_time() - c0)
+            runs = []
+            for _ in range(max(1, args.repeat)):       # deterministic runs: the least CPU time
+                c0 = time.process_time()
+                raw = sim.run(track)
+                runs.append(time.process_time() - c0)
+            parts["run"].append(min(runs))
+            c0 = time.process_time()
             if raw.status != "diverged":
                 compute_indicators(raw, gm.length_m, ind_settings)
-            c3 = time.process_time()
-            parts["prepare"].append(c1 - c0)
-            parts["run"].append(c2 - c1)
-            parts["indicators"].append(c3 - c2)
+            parts["indicators"].append(time.process_time() - c0)
             statuses.append(raw.status)
             if i == 0:
-                c0 = time.process_time()
-                sim.model.solve(t_lead)          # the lead-in alone, same track
-                parts["lead_in"].append(time.process_time() - c0)
                 probes.append(instrumented_run(sim, track))
     kern = kernel_cpu_per_call(sim.model)
     cross = crossing_cpu_per_call()
     mean = {k: float(np.mean(v)) for k, v in parts.items()}
     per_real = mean["prepare"] + mean["run"] + mean["indicators"]
     p = {k: float(np.mean([q[k] for q in probes])) for k in probes[0]}
-    kernel_s = (p["n_rhs"] + p["n_out"]) * kern         # the output sampling calls it too
+    # the output sampling calls the kernel only when it does not take the last Newton iterate's
+    n_sample = 0 if sim.model.sample_from_last_rhs else p["n_out"]
+    kernel_s = (p["n_rhs"] + n_sample) * kern
     glue = max(p["force"] - p["n_rhs"] * kern, 0.0)
-    hooks = max(p["hooks"] - p["n_out"] * kern, 0.0)
+    hooks = max(p["hooks"] - n_sample * kern, 0.0)
     crossing = (p["n_rhs"] + 2 * p["n_steps"]) * cross
     integ = max(mean["run"] - kernel_s - glue - hooks - crossing - p["collect"], 0.0)
     t_end = sim.t_end
-    rows = [("contact kernel (numba)", kernel_s, f"{kern * 1e6:.1f} us x {p['n_rhs'] + p['n_out']:.0f} calls"),
+    rows = [("contact kernel (numba)", kernel_s, f"{kern * 1e6:.1f} us x {p['n_rhs'] + n_sample:.0f} calls"),
             ("Python glue of the contact call", glue, "argument conversion, numba dispatch"),
             ("solver -> Python crossings", crossing, f"{cross * 1e6:.1f} us x {p['n_rhs'] + 2 * p['n_steps']:.0f}"),
             ("per-step Python hooks", hooks, "rail quadratics, curve loads, output sampling"),
             ("Exudyn integrator (C++)", integ, "Newton, Jacobians, sparse solves, connectors"),
             ("collecting outputs, safety", p["collect"], "")]
     print(f"\nper realization ({len(statuses)} timed: {pd.Series(statuses).value_counts().to_dict()}; "
-          f"{t_end:.2f} s simulated at h = {sim.h:g} s: {p['n_steps']:.0f} steps, "
+          f"{t_end:.2f} s, {p['n_steps'] * sim.h:.2f} of them simulated at h = {sim.h:g} s: "
+          f"{p['n_steps']:.0f} steps, "
           f"{p['n_rhs']:.0f} contact-force evaluations)")
     print(f"  track rebuild from the coordinates   {mean['prepare']:6.3f} CPU-s")
     print(f"  train run                            {mean['run']:6.3f} CPU-s "
           f"({mean['run'] / t_end:.3f} CPU-s per simulated s)")
-    print(f"    of which the lead-in ({t_lead:.2f} s of {t_end:.2f} s) {mean['lead_in']:6.3f} CPU-s "
-          f"({100 * mean['lead_in'] / mean['run']:.0f} %)")
     for name, v, note in rows:
         print(f"    {name:34s} {v:6.3f} CPU-s ({100 * v / mean['run']:4.1f} %)  {note}")
     print(f"    (instrumented run {p['total']:.3f} CPU-s, wrapper cost taken off)")

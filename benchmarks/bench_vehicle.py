@@ -18,8 +18,8 @@ stretch (cProfile of one run, which inflates the Python parts somewhat): Exudyn'
 integrator (bodies, suspensions, Newton, factorisation), the numba contact kernel called by the
 force user function, the contact Jacobian, the Python glue of the user functions, output
 sampling after each step, the step control's rerun, resampling and figures after the solve, and
-the lead-in on perfect track. ``--contractivity`` overrides the vehicle file's
-newton_contractivity (0.5 = Exudyn's default, the setting before it was measured).
+the shared lead-in on perfect track (once per model build). ``--contractivity`` overrides the
+vehicle file's newton_contractivity (0.5 = Exudyn's default, the setting before it was measured).
 """
 
 from __future__ import annotations
@@ -76,9 +76,10 @@ def timed_run(sim, irr):
 
 
 def report(label, raw, cpu, ctl, t_end):
-    steps = sum(int(round(t_end / h)) for h in ctl.get("steps_s", []))
-    rhs, jac = ctl.get("work", (0, 0))
     tries = raw.info.get("tries", [])
+    # the steps integrated: from the shared lead-in's end, a refined run from its restart
+    steps = sum(int(round((t_end - r.get("from_s", 0.0)) / r["h"])) for r in tries)
+    rhs, jac = ctl.get("work", (0, 0))
     rerun = sum(r["cpu_s"] for r in tries[1:])
     print(f"{label}: {raw.status} {cpu:.1f} CPU-s, {cpu / t_end:.3f} CPU-s per simulated s "
           f"(steps {ctl.get('steps_s')}, trigger: {ctl.get('trigger') or 'none'}"
@@ -116,10 +117,11 @@ def breakdown(label, sim, irr) -> None:
     tries = raw.info.get("tries", [])
     rerun = sum(r["cpu_s"] for r in tries[1:])
     after = total - solve
-    # lead-in: the front wheelset on perfect track, before the taper of the irregularities
-    t_lead = (-sim.rails.taper - sim.s_front0) / sim.V
+    # the shared lead-in on perfect track (run once per model build, not per realization)
+    t_lead = sim._lead[0][0] if sim._lead is not None else 0.0
     c1 = time.process_time()
-    sim.model.solve(t_lead, sim.h)
+    if sim._lead is not None:
+        sim._lead_in(sim.rails.taper)
     lead = time.process_time() - c1
     parts = [("Exudyn C++ integrator", cpp), ("contact kernel (force calls)", kern),
              ("contact Jacobian", jac), ("Python glue of the user functions", glue),
@@ -127,8 +129,8 @@ def breakdown(label, sim, irr) -> None:
              ("resampling, figures, safety after each solve", after)]
     print(f"  breakdown {label} (cProfile, {total:.1f} CPU-s, of which the step control's rerun "
           f"{rerun:.1f}): " + ", ".join(f"{n} {v / total:.0%}" for n, v in parts if v > 0.005 * total)
-          + f"; lead-in on perfect track ({t_lead:.1f} of {sim.t_end:.1f} s simulated) "
-          f"{lead:.2f} CPU-s at h", flush=True)
+          + f"; the shared lead-in on perfect track ({t_lead:.2f} of {sim.t_end:.2f} s, once per "
+          f"model build) {lead:.2f} CPU-s", flush=True)
 
 
 def kernel_cost(veh, repeats: int = 3000) -> dict:

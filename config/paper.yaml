@@ -18,6 +18,6 @@ delta:
   propagate: false   # the paper samples every realization at delta_opt (Eq 34)
 local_model:
   n_realizations: 2000
-  chunk_size: 100
+  chunk_size: 250    # 8 jobs per inspection of about 5 CPU-min each: the per-job start-up (imports, model build) is 1 % of the time
   adaptive: false
   min_realizations: 2000

@@ -37,11 +37,11 @@ contact spring rings near 400 Hz; sampling it plainly made the 20 Hz-filtered pe
 runs at h/4: with no severe event, c_1..c_9 and the maximum Y/Q at h stayed within 0.7 % on
 German low-interference track (4 seeds), 1.2 % over an isolated 12 mm lateral defect (flange
 contact of 94 kN), 0.8 % in an R = 4000 m curve; the runs past it (German high-interference
-track, Y/Q up to 0.9, wheel lift; the cone law on rigid track over an 8 mm defect, whose
-flange impact lifts the wheel at fine steps, Y/Q off by 18 % at h) were within 0.3 % at h/2
-or h/4. The
-steps tried, the changes, the trigger and whether the figures converged are recorded in
-``RawResponse.info["step_control"]``.
+track, Y/Q up to 0.9, wheel lift: 0.1-1.5 % off at h, within 0.15 % once refined; the cone law on
+rigid track over an 8 mm defect, whose flange impact lifts the wheel at fine steps: 2.3 % off
+at h, 1.3 % once refined) were within the tolerance of runs at h/4. The steps tried, the
+changes, the trigger, where the refinement started and whether the figures converged are
+recorded in ``RawResponse.info["step_control"]``.
 
 Safety: on the stretch, the 2 m sliding means of the flange-side Y/Q of every wheel (Nadal-type)
 and of Q/Q0 (wheel lift) are compared with ``safety.max_YQ`` and ``safety.min_Q_ratio`` of the
