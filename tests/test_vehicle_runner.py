@@ -16,6 +16,8 @@ from trackuq.synthetic import reference_spectrum_track
 from trackuq.vehicle import TrackDesign, TrainSimulator, load_vehicle
 from trackuq.vehicle import runner
 
+from test_vehicle_safety import lateral_defect
+
 VEHICLE = "config/vehicles/tgv_4car.yaml"
 L = 200.0
 
@@ -28,14 +30,6 @@ def veh():
 @pytest.fixture(scope="module")
 def sim(veh):
     return make_simulator(veh, TrackDesign("tangent", L), 0.5, 300.0)
-
-
-def lateral_defect(amplitude_mm=8.0, defect_m=30.0, start_m=50.0, step=0.5):
-    s = np.arange(0.0, L + 1e-9, step)
-    irr = np.zeros((4, s.size))
-    sel = (s >= start_m) & (s <= start_m + defect_m)
-    irr[0, sel] = 0.5 * amplitude_mm * (1 - np.cos(2 * np.pi * (s[sel] - start_m) / defect_m))
-    return irr
 
 
 def test_runs_from_the_shared_lead_in_do_not_depend_on_the_run_before(veh, sim):
@@ -97,7 +91,7 @@ def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
     run at h's, bitwise, and the later ones the finer run's."""
     v = load_vehicle(VEHICLE, {"contact": {"geometry": "cone"}, "track": {"model": "rigid"}})
     sim = make_simulator(v, TrackDesign("tangent", L), 0.5, 300.0)
-    irr = lateral_defect()
+    irr = lateral_defect(L)
     raw = sim.run(irr)
     ctl = raw.info["step_control"]
     assert ctl["trigger"] and len(ctl["steps_s"]) >= 2 and ctl["converged"]
