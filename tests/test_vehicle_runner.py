@@ -88,7 +88,8 @@ def test_a_restart_from_a_stored_state_continues_the_run(sim):
 def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
     """The cone law on rigid track over an 8 mm defect passes a severe event at h: the run is
     refined from a state stored before the first flange contact, its earlier samples are the
-    run at h's, bitwise, and the later ones the finer run's."""
+    run at h's, bitwise, and the later ones the finer run's, and after the severe events a run
+    at h from the finer run's state."""
     v = load_vehicle(VEHICLE, {"contact": {"geometry": "cone"}, "track": {"model": "rigid"}})
     sim = make_simulator(v, TrackDesign("tangent", L), 0.5, 300.0)
     irr = lateral_defect(L)
@@ -105,10 +106,22 @@ def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
     assert sim._lead[0][0] < t_from <= first - runner.REFINE_LEAD_S + 1e-9
     assert t_from > first - runner.REFINE_LEAD_S - sim.model.snapshot_dt
     k = int(round((t_from + runner.SPLICE_EDGE_S) * sim.fs))
-    name = "ws1_Q_L"
-    before, after = raw.channels[name][1][:k], raw.channels[name][1][k:]
-    assert np.array_equal(before, coarse.channels[name][1][:k])
-    assert not np.allclose(after, coarse.channels[name][1][k:], rtol=0, atol=100.0)
+    for c in raw.channels:
+        assert np.array_equal(raw.channels[c][1][:k], coarse.channels[c][1][:k]), c
+    assert any(not np.array_equal(raw.channels[c][1][k:], coarse.channels[c][1][k:])
+               for c in raw.channels)
+    sim._safety(coarse)           # the largest Y/Q (another wheelset's) changed by the step
+    assert abs(raw.max_YQ - coarse.max_YQ) > 0.005 * coarse.max_YQ
+    # the finer step ends REFINE_TAIL_S after the coarse run's last severe event (rounded up
+    # to a stored state); the rest ran at h from the finer run's state, not the coarse one's
+    t_to = ctl["refined_to_s"]
+    last = sim._event_times(coarse, severe=True)[-1]
+    assert last + runner.REFINE_TAIL_S - 1e-9 <= t_to < last + runner.REFINE_TAIL_S + sim.model.snapshot_dt
+    parts = [r for r in raw.info["tries"] if r.get("part") == "rest"]
+    assert parts and parts[-1]["h"] == sim.h and parts[-1]["from_s"] == pytest.approx(t_to)
+    k2 = int(round((t_to + runner.SPLICE_EDGE_S) * sim.fs))
+    assert any(not np.array_equal(raw.channels[c][1][k2:], coarse.channels[c][1][k2:])
+               for c in raw.channels)
 
 
 def test_the_run_ends_with_each_channels_run_out(veh):

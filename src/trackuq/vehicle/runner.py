@@ -30,7 +30,8 @@ h/2, h/4, ... down to ``simulation.min_step_s`` until its figures (the caller's
 ``simulation.step_tolerance`` between two steps; the finest run is kept. A refined run restarts
 from the state the run at h stored ``REFINE_LEAD_S`` before its first contact event (flange
 contact, or a wheel below ``EVENT_UNLOADED`` of its static load) and keeps the records before
-it (a failed run is refined from the start). A step finer than the
+it (a failed run is refined from the start); ``REFINE_TAIL_S`` after the last severe event it
+goes on at h from the finer run's state, unless a severe event comes in that tail or after. A step finer than the
 output period is sampled at every step and anti-aliased to the output rate (the wheel on its
 contact spring rings near 400 Hz; sampling it plainly made the 20 Hz-filtered peaks scatter by
 2-4 % between steps). The criterion was measured on the default consist at 300 km/h against
@@ -87,6 +88,10 @@ STEP_CHECK_MIN_Q_RATIO = 0.25
 #: stored state departs from the continuous run by at most 0.7 kN in a wheel load, fading
 #: below 20 N within 0.25 s (the step's own effect there is several kN per sample).
 REFINE_LEAD_S = 0.1
+#: ... and refined until this long after the last severe event of the run at h (its wheel's
+#: response has faded, see the restart measurement), from where the run goes on at h; unless
+#: the finer run has a severe event in its last REFINE_TAIL_S, or the rest at h has one.
+REFINE_TAIL_S = 0.3
 #: A restarted run's samples are used from this long after its start to this long before its end:
 #: the reach of the anti-aliasing filter of a step finer than the output period (scipy's FIR
 #: decimation, 20 taps per side at any factor: 25 ms at 400 Hz).
@@ -319,11 +324,13 @@ class TrainSimulator:
             # refine the run from the state stored before its first contact event (from the
             # start if the run at h failed), see REFINE_LEAD_S
             h *= 0.5
-            piece, err, rec = self._attempt(t_end, h, start)
-            tries.append(rec)
+            if start is None:
+                resp, err, rec = self._attempt(t_end, h)
+                tries.append(rec)
+            else:
+                resp, err, rec = self._refined(coarse, start, h, t_end, tries)
             if err:
                 continue
-            resp = piece if start is None else self._splice(coarse, piece)
             fig, floor = self._figures(resp)
             self._safety(resp)
             events, q_instant = self._events(resp)
@@ -339,13 +346,15 @@ class TrainSimulator:
                 converged = change <= self.step_tolerance
             best, best_fig, best_h = resp, fig, h
         m.h = self.h
-        control = dict(steps_s=[r["h"] for r in tries], changes=[r.get("change") for r in tries],
-                       trigger=trigger, events=tries[-1].get("events", ""),
+        runs = [r for r in tries if not r.get("part")]      # one per step tried
+        control = dict(steps_s=[r["h"] for r in runs], changes=[r.get("change") for r in runs],
+                       trigger=trigger, events=runs[-1].get("events", ""),
                        refined_from_s=None if start is None else round(float(start[0]), 6),
-                       verified=len(tries) > 1 and best is not None and np.isfinite(change),
+                       refined_to_s=runs[-1].get("refined_to_s"),
+                       verified=len(runs) > 1 and best is not None and np.isfinite(change),
                        converged=bool(converged), tolerance=self.step_tolerance)
         if best is None:
-            steps = ", ".join(f"{r['h']:g}" for r in tries)
+            steps = ", ".join(f"{r['h']:g}" for r in runs)
             return RawResponse("diverged", f"diverged at every step tried ({steps} s): {err}",
                                self.fs, np.zeros(0), {},
                                info=dict(tries=tries, t_end=t_end, step_control=control))
@@ -359,6 +368,44 @@ class TrainSimulator:
             best.reason = "; ".join(filter(None, [best.reason, note]))
         return best
 
+    def _refined(self, coarse: RawResponse, start, h: float, t_end: float, tries: list):
+        """The run at h from ``start`` (a state the run at self.h stored before its first
+        contact event) until REFINE_TAIL_S after the coarse run's last severe event, then at
+        self.h from the finer run's state there; the finer run goes on to the end instead when
+        it has a severe event in its last REFINE_TAIL_S or the rest at self.h has one. Returns
+        (the spliced response, error, the record of the finer run)."""
+        m = self.model
+        dt = m.snapshot_dt
+        t_sev = self._event_times(coarse, severe=True)
+        t2 = math.ceil((t_sev[-1] + REFINE_TAIL_S) / dt - 1e-9) * dt if t_sev.size else t_end
+        t_fine = math.ceil((t2 + 2.0 * SPLICE_EDGE_S) * self.fs - 1e-6) / self.fs
+        if t_fine >= t_end - REFINE_TAIL_S:           # no rest worth a restart
+            piece, err, rec = self._attempt(t_end, h, start)
+            tries.append(rec)
+            return (None if err else self._splice(coarse, piece)), err, rec
+        piece, err, rec = self._attempt(t_fine, h, start)
+        tries.append(rec)
+        if err:
+            return None, err, rec
+        resp = self._splice(coarse, piece)
+        fine_state = m.snapshot_before(t2)
+        rest = None
+        if not np.any(self._event_times(piece, severe=True) > t2 - REFINE_TAIL_S):
+            rest, err_r, rec_r = self._attempt(t_end, self.h, fine_state)
+            rec_r["part"] = "rest"
+            tries.append(rec_r)
+            if err_r or np.any(self._event_times(rest, severe=True) > t2):
+                rest = None
+        if rest is None:                              # the finer step to the end
+            rest, err_r, rec_r = self._attempt(t_end, h, fine_state)
+            rec_r["part"] = "rest"
+            tries.append(rec_r)
+            if err_r:
+                return None, err_r, rec
+        else:
+            rec["refined_to_s"] = round(float(fine_state[0]), 6)
+        return self._splice(resp, rest), "", rec
+
     @staticmethod
     def _severe(resp: RawResponse, q_instant: float) -> str:
         """The severe contact events of a run (see the module docstring), '' if none."""
@@ -369,14 +416,18 @@ class TrainSimulator:
             out.append(f"wheel load down to {q_instant:.2f} Q0 < {STEP_CHECK_MIN_Q_RATIO} Q0")
         return "; ".join(out)
 
-    def _event_times(self, resp: RawResponse) -> np.ndarray:
+    def _event_times(self, resp: RawResponse, severe: bool = False) -> np.ndarray:
         """When the contact events of a run happen: the instants of flange contact (a flange
         zone above EVENT_FLANGE_N) or of a wheel below EVENT_UNLOADED of its static load, and
-        the centres of the 2 m windows whose flange-side Y/Q is above STEP_CHECK_MAX_YQ."""
+        the centres of the 2 m windows whose flange-side Y/Q is above STEP_CHECK_MAX_YQ;
+        ``severe``: only the severe events (a wheel below STEP_CHECK_MIN_Q_RATIO, the Y/Q)."""
         wf, t = resp.info["_wf"], resp.t
         q0 = self.vehicle.wheel_load[np.array(self.model.ws_numbers) - 1]
         qr = (wf[:, :, :, 2] / q0[None, :, None]).min(axis=(1, 2))
-        times = [t[(qr < EVENT_UNLOADED) | (resp.info["_flange"] > EVENT_FLANGE_N)]]
+        if severe:
+            times = [t[qr < STEP_CHECK_MIN_Q_RATIO]]
+        else:
+            times = [t[(qr < EVENT_UNLOADED) | (resp.info["_flange"] > EVENT_FLANGE_N)]]
         times += [tc[yq > STEP_CHECK_MAX_YQ] for _, _, tc, yq, _ in self._flange_yq(wf, t)]
         return np.sort(np.concatenate(times))
 
