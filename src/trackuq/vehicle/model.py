@@ -635,6 +635,8 @@ class TrainModel:
     def snapshot_before(self, t: float) -> tuple:
         """The last stored state of the previous solve at or before t (its start if none):
         (time, ODE2 coordinates, velocities, accelerations), to restart :meth:`solve` from."""
+        if not self.snapshots:
+            raise ValueError("snapshot_before: no stored state; solve() stores them")
         times = [s[0] for s in self.snapshots]
         j = int(np.searchsorted(times, t + 1e-9, side="right")) - 1
         return self.snapshots[max(j, 0)]
@@ -664,6 +666,10 @@ class TrainModel:
                    mbs.systemData.GetODE2Coordinates_t(configuration=exu.ConfigurationType.Initial))
         t0, q_all, v_all, a_all = (0.0, *initial, None) if start is None else start
         t0 = float(t0)
+        n = len(initial[0])
+        if any(x is not None and len(x) != n for x in (q_all, v_all, a_all)):
+            raise ValueError(f"start state: expected {n} coordinates, velocities and "
+                             f"accelerations (a state stored by this model's solve)")
         k_snap = self.snapshot_dt / self.out_dt
         if abs(k_snap - round(k_snap)) > 1e-6 or round(k_snap) < 1:
             raise ValueError(f"snapshot period {self.snapshot_dt} s must be a multiple of the "
@@ -703,7 +709,7 @@ class TrainModel:
         ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
         # SparseLU's symbolic analysis once, not at every Jacobian (Exudyn analyses again when
         # the number of nonzeros changes, as bumpstops engage): measured bitwise the same
-        # results, the factorisation's share of the solver 12 % -> 7.5 %, runs 5-15 % faster
+        # results, the factorisation's share of the solver 12 % -> 7.5 %, runs 1-15 % faster
         ss.linearSolver.reuseAnalyzedPattern = True
         ss.parallel.numberOfThreads = 1
         ss.show.computationTime = self.solver_statistics
