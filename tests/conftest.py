@@ -35,6 +35,8 @@ def pytest_configure(config):
     # read here, not at import, so that a bad value is a usage error without a traceback
     global BASE_SEED
     BASE_SEED = _base_seed()
+    # pytest-xdist's workers start after this and inherit it: one seed for the whole session
+    os.environ["TRACKUQ_TEST_SEED"] = str(BASE_SEED)
 
 
 def pytest_report_header(config):
@@ -140,7 +142,8 @@ def digest(workdir) -> dict[str, str]:
 
 
 @pytest.fixture(scope="session")
-def _tiny(tmp_path_factory):
+def _tiny(tmp_path_factory, slurm_background):
+    # slurm_background: the cluster tests' run through SLURM goes on beside this one
     work = copy_project(tmp_path_factory.mktemp("tiny"), TINY)
     snakemake(work)
     # taken before any test adds to the folder (the report, screenshots, other data sets)
@@ -167,17 +170,29 @@ def tiny_report(tiny_run):
     return tiny_run / RESULTS / "report.html", proc
 
 
+#: Test modules that read the tiny line's run (``tiny_run``) or run it through SLURM: one group,
+#: so that with pytest-xdist they share one worker and the run is made once.
+TINY_LINE_MODULES = ("test_workflow", "test_report_browser", "test_cluster")
+
+
 def pytest_collection_modifyitems(config, items):
-    """The cluster tests last: their SLURM run starts with the session and runs beside the
-    other tests (``slurm_background``), so they wait for it at the end rather than at once."""
+    """The cluster tests last: their SLURM run starts beside the tiny line's local run
+    (``slurm_background``), so they wait for it at the end rather than at once. Each test module
+    is one pytest-xdist group (``--dist loadgroup``): its module fixtures are made once, on one
+    worker; the modules of the tiny line are a single group."""
     items.sort(key=lambda item: item.get_closest_marker("cluster") is not None)
+    for item in items:
+        module = Path(str(item.path)).stem
+        item.add_marker(pytest.mark.xdist_group("tiny_line" if module in TINY_LINE_MODULES
+                                                else module))
 
 
-@pytest.fixture(scope="session", autouse=True)
+@pytest.fixture(scope="session")
 def slurm_background(request, tmp_path_factory):
-    """The cluster tests' SLURM run (tests/cluster_run.py), started with the first test when a
-    cluster test is collected and a cluster takes jobs; None otherwise (the cluster tests then
-    skip with the reason). Stopped, its SLURM jobs cancelled, if the session ends first."""
+    """The cluster tests' SLURM run (tests/cluster_run.py), started with the tiny line's local
+    run (or with the first cluster test) when a cluster test is collected and a cluster takes
+    jobs; None otherwise (the cluster tests then skip with the reason). Stopped, its SLURM jobs
+    cancelled, if the session ends first."""
     import cluster_run
 
     wanted = any(item.get_closest_marker("cluster") for item in request.session.items)

@@ -43,7 +43,7 @@ def squeue_jobs() -> pd.DataFrame:
 @pytest.fixture(scope="module")
 def slurm_run(slurm, slurm_background):
     """The three steps through the SLURM profile, one running vehicle job cancelled in step 2:
-    started with the session (conftest), waited for here."""
+    started beside the tiny line's local run (conftest), waited for here."""
     return slurm_background.result()
 
 
