@@ -47,7 +47,11 @@ def pytest_report_header(config):
 def seed(request) -> int:
     """This test's seed (< 2**31): the session's base seed hashed with the test's id, so every
     test and every parameter set draws an independent stream, and a failure names its seed."""
-    digest_ = hashlib.sha256(f"{BASE_SEED}:{request.node.nodeid}".encode()).digest()
+    nodeid = request.node.nodeid
+    group = request.node.get_closest_marker("xdist_group")
+    if group is not None:    # pytest-xdist's loadgroup appends "@<group>": the same seed either way
+        nodeid = nodeid.removesuffix(f"@{group.args[0]}")
+    digest_ = hashlib.sha256(f"{BASE_SEED}:{nodeid}".encode()).digest()
     return int.from_bytes(digest_[:4], "little") >> 1
 
 TINY = {
@@ -175,6 +179,7 @@ def tiny_report(tiny_run):
 TINY_LINE_MODULES = ("test_workflow", "test_report_browser", "test_cluster")
 
 
+@pytest.hookimpl(tryfirst=True)   # before pytest-xdist's hook reads the groups
 def pytest_collection_modifyitems(config, items):
     """The cluster tests last: their SLURM run starts beside the tiny line's local run
     (``slurm_background``), so they wait for it at the end rather than at once. Each test module
