@@ -85,11 +85,12 @@ def test_a_restart_from_a_stored_state_continues_the_run(sim):
         m.solve(t_end, start=(2.501, *start[1:]))
 
 
-def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
+def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh, monkeypatch):
     """The cone law on rigid track over an 8 mm defect passes a severe event at h: the run is
     refined from a state stored before the first flange contact, its earlier samples are the
-    run at h's, bitwise, and the later ones the finer run's, and after the severe events a run
-    at h from the finer run's state."""
+    run at h's, bitwise, and the later ones the finer run's; after the severe events the run at
+    h stands again when its state agrees with the finer run's, and is repeated from the finer
+    run's state when it does not."""
     v = load_vehicle(VEHICLE, {"contact": {"geometry": "cone"}, "track": {"model": "rigid"}})
     sim = make_simulator(v, TrackDesign("tangent", L), 0.5, 300.0)
     irr = lateral_defect(L)
@@ -113,15 +114,30 @@ def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh):
     sim._safety(coarse)           # the largest Y/Q (another wheelset's) changed by the step
     assert abs(raw.max_YQ - coarse.max_YQ) > 0.005 * coarse.max_YQ
     # the finer step ends REFINE_TAIL_S after the coarse run's last severe event (rounded up
-    # to a stored state); the rest ran at h from the finer run's state, not the coarse one's
+    # to a stored state), where the two states agree: the run at h's records stand after it
     t_to = ctl["refined_to_s"]
     last = sim._event_times(coarse, severe=True)[-1]
     assert last + runner.REFINE_TAIL_S - 1e-9 <= t_to < last + runner.REFINE_TAIL_S + sim.model.snapshot_dt
-    parts = [r for r in raw.info["tries"] if r.get("part") == "rest"]
-    assert parts and parts[-1]["h"] == sim.h and parts[-1]["from_s"] == pytest.approx(t_to)
-    k2 = int(round((t_to + runner.SPLICE_EDGE_S) * sim.fs))
-    assert any(not np.array_equal(raw.channels[c][1][k2:], coarse.channels[c][1][k2:])
+    assert ctl["rest"] == "run at h"
+    assert not [r for r in raw.info["tries"] if r.get("part") == "rest"]
+    k2 = int(round((t_to + runner.SPLICE_EDGE_S) * sim.fs)) + 1   # the finer run's last sample
+    for c in raw.channels:
+        assert np.array_equal(raw.channels[c][1][k2:], coarse.channels[c][1][k2:]), c
+    assert any(not np.array_equal(raw.channels[c][1][k:k2], coarse.channels[c][1][k:k2])
                for c in raw.channels)
+    # states that must agree exactly do not: the run at h is repeated from the finer state
+    monkeypatch.setattr(runner, "REST_MATCH_Y_M", 0.0)
+    again = sim.run(irr)
+    ctl2 = again.info["step_control"]
+    assert ctl2["rest"] == "rerun at h" and ctl2["refined_to_s"] == t_to
+    parts = [r for r in again.info["tries"] if r.get("part") == "rest"]
+    assert parts and parts[-1]["h"] == sim.h and parts[-1]["from_s"] == pytest.approx(t_to)
+    assert any(not np.array_equal(again.channels[c][1][k2:], coarse.channels[c][1][k2:])
+               for c in again.channels)
+    for c in raw.channels:        # the same before the rest; after it the same to 0.1 %
+        assert np.array_equal(again.channels[c][1][:k2 - 1], raw.channels[c][1][:k2 - 1]), c
+    fig, fig2 = sim._figures(raw)[0], sim._figures(again)[0]
+    assert runner.relative_change(fig, fig2, sim._figures(raw)[1]) < 1e-3
 
 
 def test_the_run_ends_with_each_channels_run_out(veh):

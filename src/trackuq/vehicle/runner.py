@@ -30,7 +30,8 @@ h/2, h/4, ... down to ``simulation.min_step_s`` until its figures (the caller's
 ``simulation.step_tolerance`` between two steps; the finest run is kept. A refined run restarts
 from the state the run at h stored ``REFINE_LEAD_S`` before its first contact event (flange
 contact, or a wheel below ``EVENT_UNLOADED`` of its static load) and keeps the records before
-it (a failed run is refined from the start); ``REFINE_TAIL_S`` after the last severe event it
+it (a failed run is refined from the start); ``REFINE_TAIL_S`` after the last severe event the
+run at h stands again if its state there agrees with the finer run's (``REST_MATCH_*``), else it
 goes on at h from the finer run's state, unless a severe event comes in that tail or after. A step finer than the
 output period is sampled at every step and anti-aliased to the output rate (the wheel on its
 contact spring rings near 400 Hz; sampling it plainly made the 20 Hz-filtered peaks scatter by
@@ -92,6 +93,17 @@ REFINE_LEAD_S = 0.1
 #: response has faded, see the restart measurement), from where the run goes on at h; unless
 #: the finer run has a severe event in its last REFINE_TAIL_S, or the rest at h has one.
 REFINE_TAIL_S = 0.3
+#: There, the run at h stands (its records are kept, no rerun) when every wheelset's lateral
+#: displacement, lateral velocity and yaw in its stored state agree with the finer run's within
+#: these; otherwise the run at h is repeated from the finer run's state. Measured on the default
+#: consist at 300 km/h (German high-interference track, seeds 1-6; the cone law on rigid track
+#: over an 8 mm defect): the two states differed by at most 0.15 mm, 4.9 mm/s and 0.08 mrad;
+#: keeping the run at h changed c1..c9 and the maximum Y/Q by at most 0.07 % against the rerun
+#: from the finer state, left their distance to runs at h/4 unchanged (0.12-1.73 %), and saved
+#: 0.1-0.5 CPU-s of the 1.6-1.9 a run costs there. The bounds are about twice those figures.
+REST_MATCH_Y_M = 3e-4
+REST_MATCH_VY_M_S = 0.01
+REST_MATCH_YAW_RAD = 2e-4
 #: A restarted run's samples are used from this long after its start to this long before its end:
 #: the reach of the anti-aliasing filter of a step finer than the output period (scipy's FIR
 #: decimation, 20 taps per side at any factor: 25 ms at 400 Hz).
@@ -300,6 +312,7 @@ class TrainSimulator:
         m = self.model
         lead = self._lead if self._lead is not None and t_end > self._lead[0][0] else None
         coarse, err, rec = self._attempt(t_end, self.h, None if lead is None else lead[0])
+        coarse_states = m.snapshots          # the run at h's stored states (a new list per solve)
         if lead is not None and not err:
             coarse = self._after_lead(coarse)
         tries = [rec]
@@ -328,7 +341,7 @@ class TrainSimulator:
                 resp, err, rec = self._attempt(t_end, h)
                 tries.append(rec)
             else:
-                resp, err, rec = self._refined(coarse, start, h, t_end, tries)
+                resp, err, rec = self._refined(coarse, coarse_states, start, h, t_end, tries)
             if err:
                 continue
             fig, floor = self._figures(resp)
@@ -350,7 +363,7 @@ class TrainSimulator:
         control = dict(steps_s=[r["h"] for r in runs], changes=[r.get("change") for r in runs],
                        trigger=trigger, events=runs[-1].get("events", ""),
                        refined_from_s=None if start is None else round(float(start[0]), 6),
-                       refined_to_s=runs[-1].get("refined_to_s"),
+                       refined_to_s=runs[-1].get("refined_to_s"), rest=runs[-1].get("rest"),
                        verified=len(runs) > 1 and best is not None and np.isfinite(change),
                        converged=bool(converged), tolerance=self.step_tolerance)
         if best is None:
@@ -368,12 +381,15 @@ class TrainSimulator:
             best.reason = "; ".join(filter(None, [best.reason, note]))
         return best
 
-    def _refined(self, coarse: RawResponse, start, h: float, t_end: float, tries: list):
+    def _refined(self, coarse: RawResponse, coarse_states: list, start, h: float, t_end: float,
+                 tries: list):
         """The run at h from ``start`` (a state the run at self.h stored before its first
-        contact event) until REFINE_TAIL_S after the coarse run's last severe event, then at
-        self.h from the finer run's state there; the finer run goes on to the end instead when
-        it has a severe event in its last REFINE_TAIL_S or the rest at self.h has one. Returns
-        (the spliced response, error, the record of the finer run)."""
+        contact event) until t2, REFINE_TAIL_S after the coarse run's last severe event; after
+        t2 the coarse run itself when its stored state at t2 (``coarse_states``) agrees with the
+        finer run's (REST_MATCH_*), else a run at self.h from the finer run's state there; the
+        finer run goes on to the end instead when it has a severe event in its last
+        REFINE_TAIL_S or the rest at self.h has one. Returns (the spliced response, error, the
+        record of the finer run, whose "rest" says which of the three came after t2)."""
         m = self.model
         dt = m.snapshot_dt
         t_sev = self._event_times(coarse, severe=True)
@@ -391,20 +407,40 @@ class TrainSimulator:
         fine_state = m.snapshot_before(t2)
         rest = None
         if not np.any(self._event_times(piece, severe=True) > t2 - REFINE_TAIL_S):
+            rec["refined_to_s"] = round(float(fine_state[0]), 6)
+            if self._states_agree(coarse_states, fine_state):
+                rec["rest"] = "run at h"      # its records after the finer run's stand
+                return resp, "", rec
             rest, err_r, rec_r = self._attempt(t_end, self.h, fine_state)
             rec_r["part"] = "rest"
             tries.append(rec_r)
             if err_r or np.any(self._event_times(rest, severe=True) > t2):
                 rest = None
+                rec.pop("refined_to_s")
+            else:
+                rec["rest"] = "rerun at h"
         if rest is None:                              # the finer step to the end
             rest, err_r, rec_r = self._attempt(t_end, h, fine_state)
             rec_r["part"] = "rest"
             tries.append(rec_r)
             if err_r:
                 return None, err_r, rec
-        else:
-            rec["refined_to_s"] = round(float(fine_state[0]), 6)
+            rec["rest"] = "finer step"
         return self._splice(resp, rest), "", rec
+
+    def _states_agree(self, states: list, state: tuple) -> bool:
+        """Whether the stored state of ``states`` at ``state``'s time has every wheelset's
+        lateral displacement, lateral velocity and yaw within REST_MATCH_* of ``state``'s."""
+        match = [s for s in states if abs(s[0] - state[0]) < 1e-6]
+        if not match:
+            return False
+        nw = len(self.model.ws_nodes)
+        iy, iyaw = self.model.ltg[1:6 * nw:6], self.model.ltg[5:6 * nw:6]
+        (_, q0, v0, _), (_, q1, v1, _) = match[0], state
+        q0, v0, q1, v1 = (np.asarray(a) for a in (q0, v0, q1, v1))
+        return bool(np.all(np.abs(q0[iy] - q1[iy]) <= REST_MATCH_Y_M)
+                    and np.all(np.abs(v0[iy] - v1[iy]) <= REST_MATCH_VY_M_S)
+                    and np.all(np.abs(q0[iyaw] - q1[iyaw]) <= REST_MATCH_YAW_RAD))
 
     @staticmethod
     def _severe(resp: RawResponse, q_instant: float) -> str:
