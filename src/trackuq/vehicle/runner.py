@@ -101,6 +101,8 @@ REFINE_TAIL_S = 0.3
 #: keeping the run at h changed c1..c9 and the maximum Y/Q by at most 0.07 % against the rerun
 #: from the finer state, left their distance to runs at h/4 unchanged (0.12-1.73 %), and saved
 #: 0.1-0.5 CPU-s of the 1.6-1.9 a run costs there. The bounds are about twice those figures.
+#: Checked on cases not used to set them (seeds 7-12; the three stretches of the synthetic line
+#: at tau_12 that are refined): the run at h stood in all, within 0.23 % of the rerun.
 REST_MATCH_Y_M = 3e-4
 REST_MATCH_VY_M_S = 0.01
 REST_MATCH_YAW_RAD = 2e-4
