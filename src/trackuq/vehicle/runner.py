@@ -32,10 +32,10 @@ from the state the run at h stored ``REFINE_LEAD_S`` before its first contact ev
 contact, or a wheel below ``EVENT_UNLOADED`` of its static load) and keeps the records before
 it (a failed run is refined from the start); ``REFINE_TAIL_S`` after the last severe event the
 run at h stands again if its state there agrees with the finer run's (``REST_MATCH_*``), else it
-goes on at h from the finer run's state, unless a severe event comes in that tail or after. A step finer than the
-output period is sampled at every step and anti-aliased to the output rate (the wheel on its
-contact spring rings near 400 Hz; sampling it plainly made the 20 Hz-filtered peaks scatter by
-2-4 % between steps). The criterion was measured on the default consist at 300 km/h against
+goes on at h from the finer run's state, unless a severe event comes in that tail or after. A
+step finer than the output period is sampled at every step and anti-aliased to the output rate
+(the wheel on its contact spring rings near 400 Hz; sampling it plainly made the 20 Hz-filtered
+peaks scatter by 2-4 % between steps). The criterion was measured on the default consist at 300 km/h against
 runs at h/4: with no severe event, c_1..c_9 and the maximum Y/Q at h stayed within 0.7 % on
 German low-interference track (4 seeds), 1.2 % over an isolated 12 mm lateral defect (flange
 contact of 94 kN), 0.8 % in an R = 4000 m curve; the runs past it (German high-interference
