@@ -54,6 +54,15 @@ local_model:
   adaptive: true
   min_realizations: 30
 
+# Screening with the fast linear train model (docs/line.md): off, so the default run is the
+# full model's alone.
+screening:
+  enabled: false
+  classes: [tangent]
+  calibration_inspections: 12
+  margin_quantile: 0.99
+  margin_factor: 1.5
+
 # The line's installed gauge (contact table built at it; the gauge channel deviates from 1435 mm
 # per EN 13848-1 and is added once). A value other than 1435 needs its source.
 line:

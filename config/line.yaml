@@ -9,3 +9,7 @@ results_dir: results/line16
 targets: all
 synthetic:
   n_stretches: 16
+# inspections after tau 0 of tangent stretches decided on the fast train model where it cannot
+# change the decision (docs/line.md, Screening)
+screening:
+  enabled: true

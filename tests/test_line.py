@@ -11,7 +11,7 @@ import pytest
 
 from trackuq.data import synthetic
 from trackuq.data.targets import select_targets
-from trackuq.decisions import screening
+from trackuq.decisions import adaptive_sampling, exceedance, screening
 from trackuq.dynamics.indicators import INDICATOR_LABELS
 from trackuq.errors import DataError
 from trackuq.report.figures import line_view
@@ -112,6 +112,95 @@ def test_screening_without_a_margin_sends_everything_to_the_full_model():
     assert decided == {lab: "below" for lab in [*INDICATOR_LABELS, "any"]}
     with pytest.raises(DataError, match="usable pairs"):
         screening.measure_margins(c[:5], c[:5])
+
+
+SAMPLER = adaptive_sampling.LocalSamplingSettings.from_config(
+    {"n_realizations": 90, "chunk_size": 30, "adaptive": True, "min_realizations": 30})
+TAIL = {"tail_model": True, "tail_fraction": 0.5, "gof_level": 0.05}
+
+
+def sampler_decisions(c_mod: np.ndarray, method: str) -> dict:
+    """The workflow's own decisions on the full model's C_mod (n_cap, 9): the adaptive
+    sampler's looks (tail model and count) until it stops (label -> decision)."""
+    table = pd.DataFrame(c_mod, columns=list(INDICATOR_LABELS))
+    for chunk in range(SAMPLER.first_look, SAMPLER.n_chunks):
+        look = adaptive_sampling.look_decision(table.iloc[:SAMPLER.chunk_span(chunk)[1]], C_STAR,
+                                               SAMPLER, chunk, CONF, RISK, method, **TAIL)
+        if look["stop"]:
+            return {lab: d["decision"] for lab, d in look["decisions"].items()}
+    raise AssertionError("the sampler stops at its cap")
+
+
+def driven_line(g, n_cells: int, n_real: int, bias, spread, cell_spread):
+    """Like :func:`hidden_truth_line`, with one driving indicator per stretch-inspection (its
+    exceedance probability from far below to far above the risk level, the others far below)
+    and a fast-model error with a part of its own per stretch-inspection (uniform within
+    +-``cell_spread``: the error changes with the track, as the contact's nonlinearity does
+    with the amplitude) on top of the per-realization part."""
+    level = -1.5 + g.normal(0, 0.1, (n_cells, 1, 9))
+    level[np.arange(n_cells), 0, g.integers(0, 9, n_cells)] = g.uniform(-1.0, 0.0, n_cells)
+    full = np.exp(level + 0.35 * g.standard_normal((n_cells, n_real, 9)))
+    e = (bias + cell_spread * g.uniform(-1.0, 1.0, (n_cells, 1, 9))
+         + spread * g.uniform(-1.0, 1.0, full.shape))
+    return full, full * np.exp(-e)
+
+
+def workflow_screening_outcomes(factors, method: str = "one_sided", n_cells: int = 200,
+                                seed: int = 11) -> list[tuple[int, int, int]]:
+    """Per margin factor, (screened, changed, stage disagreements) over ``n_cells`` generated
+    stretch-inspections: each screened by :func:`screening.screen_looks` (margin and bias
+    correction from :func:`screening.margin_record` on 12 calibration stretch-inspections of
+    30 realizations) and its decisions compared with the full model's, run on every
+    realization through the sampler."""
+    g = np.random.default_rng(seed)
+    bias = np.linspace(-0.3, 0.1, 9)  # the fast model over-estimates most, as on the lateral
+    spread, cell_spread = np.full(9, 0.05), np.full(9, 0.15)
+    cal_full, cal_fast = driven_line(g, 12, 30, bias, spread, cell_spread)
+    full, fast = driven_line(g, n_cells, 90, bias, spread, cell_spread)
+    looks = screening.sampler_looks(SAMPLER)
+    truth, out = {}, []
+    for factor in factors:
+        rec = screening.margin_record(cal_fast.reshape(-1, 9), cal_full.reshape(-1, 9),
+                                      factor=factor)
+        margin, corr = screening.read_margin(rec)
+        screened = changed = stage = 0
+        for i, cell_fast in enumerate(fast):
+            c_mod = cell_fast * np.exp(corr)  # what the workflow stores for a screened one
+            rec = screening.screen_looks(c_mod, C_STAR, margin, corr, looks, CONF, RISK,
+                                         method, **TAIL)
+            if not rec["screened"]:
+                continue
+            screened += 1
+            decided = {lab: d["decision"] for lab, d in rec["decisions"].items()}
+            if i not in truth:
+                truth[i] = sampler_decisions(full[i], method)
+            changed += decided != truth[i]
+            n = rec["n_realizations"]  # the evolution stage re-takes the decision on c_mod
+            again = exceedance.decide_sample(c_mod[:n], list(INDICATOR_LABELS), CONF, RISK,
+                                             method, **TAIL)
+            stage += dict(zip(again["indicator"], again["decision"])) != decided
+        out.append((screened, changed, stage))
+    return out
+
+
+def test_workflow_screening_never_changes_the_sampler_decision():
+    """The workflow's screening (the sampler's looks, the tail model and the "any" label, the
+    default one-sided interval) on 200 generated stretch-inspections of up to 90
+    realizations whose full-model indicators are known, with a fast model biased by -30 % to
+    +10 % per indicator, +-15 % per stretch-inspection and +-5 % per realization around that:
+    with the default margin (the 0.99 quantile of 360 calibration errors times 1.5) every
+    screened inspection's decisions equal those the full model's adaptive sampler takes on
+    its own realizations, the evolution stage re-takes the same decisions on the stored
+    bias-corrected values, and screening decides a share of them (it is not vacuous).
+
+    Broken once: with the margin set to zero (margin_factor 0; the bias correction kept) 117
+    inspections were screened (30 with the margin) and 5 of them took a decision the full
+    model did not, and the test failed (kept as its last assertion)."""
+    (screened, changed, stage), (screened0, changed0, _) = workflow_screening_outcomes(
+        (1.5, 0.0))
+    assert changed == 0 and stage == 0
+    assert screened >= 25, screened
+    assert changed0 >= 3, f"a zero margin should change decisions ({changed0} of {screened0})"
 
 
 # ------------------------------------------------------------------------------ line view

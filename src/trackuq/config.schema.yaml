@@ -224,6 +224,51 @@ properties:
         minimum: 1
         default: 30
         description: realizations before the first look of the adaptive sampling.
+  screening:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >-
+      decide an inspection on the fast linear train model when, after a margin for its
+      measured error, it cannot change the decision; the others get the full train runs
+      (trackuq.decisions.screening.ScreeningSettings; docs/line.md, Screening).
+    properties:
+      enabled:
+        type: boolean
+        default: false
+        description: >-
+          screen every inspection after tau 0 of the classes below (tau 0 always gets the full
+          model: the stretch's figures at tau 0 show its runs).
+      classes:
+        type: array
+        items: {type: string, enum: [tangent]}
+        default: [tangent]
+        description: >-
+          curvature classes screened. Only tangent: in curves the linear model misses flange
+          contact and one design geometry per radius would need its own identification.
+      calibration_inspections:
+        type: integer
+        minimum: 1
+        default: 12
+        description: >-
+          stretch-inspections per class whose always-run chunks (up to the first look) are
+          run with both models to measure the margin (an estimate: 12 first chunks of 30 give
+          360 pairs); spread over the inspections and the line, never screened themselves.
+      margin_quantile:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.99
+        description: >-
+          quantile of the calibration errors ln(C_full / C_fast) the margin is set at
+          (an estimate, trackuq.decisions.screening.MARGIN_QUANTILE).
+      margin_factor:
+        type: number
+        minimum: 0
+        default: 1.5
+        description: >-
+          factor on that quantile (an estimate: covers the quantile's own uncertainty and a
+          track rougher than the calibration's; 0 removes the margin, for tests only).
   line:
     type: object
     additionalProperties: false

@@ -7,7 +7,7 @@ from snakemake.exceptions import WorkflowError
 
 from trackuq import CURVATURE_CLASSES, settings
 from trackuq.data import campaign, measurements, synthetic, synthetic_campaign
-from trackuq.decisions import adaptive_sampling
+from trackuq.decisions import adaptive_sampling, screening
 from trackuq.dynamics import monte_carlo
 from trackuq.data import targets as target_selection
 from trackuq.report import summary
@@ -191,6 +191,30 @@ if SAMPLING.adaptive and config["evolution"]["interval"] == "clopper_pearson":
     )
 
 
+try:
+    SCREENING = screening.ScreeningSettings.from_config(config["screening"])
+except DataError as err:
+    raise WorkflowError(str(err)) from None
+
+
+def screening_record(sid, tau):
+    """The screening checkpoint's record when it decided (sid, tau) on the fast model, else
+    None (screening off, not a screened class, tau 0, a calibration inspection, or sent to
+    the full model)."""
+    if not screening_eligible(sid, tau):
+        return None
+    path = checkpoints.screen_inspection.get(stretch=sid, tau=tau).output.record
+    with open(path) as fh:
+        return path if json.load(fh)["screened"] else None
+
+
+def screened_table(wildcards):
+    """The fast model's realization table of a screened inspection (none otherwise)."""
+    if not screening_record(wildcards.stretch, wildcards.tau):
+        return []
+    return checkpoints.screen_inspection.get(**wildcards).output.c_sim
+
+
 def chunk_span(chunk):
     """Realizations [start, stop) of a chunk; only the last chunk changes when n grows."""
     return SAMPLING.chunk_span(chunk)
@@ -208,7 +232,11 @@ def final_look(sid, tau):
     """Chunks run for (sid, tau) and the look that stopped the sampling (None when fixed).
 
     Adaptive: the decision after each chunk from SAMPLING.first_look is a checkpoint; its
-    JSON says whether to stop, so the chunks are known only once the looks have run."""
+    JSON says whether to stop, so the chunks are known only once the looks have run. An
+    inspection decided by screening: no chunk (-1) and the screening record."""
+    screened = screening_record(sid, tau)
+    if screened:
+        return -1, screened
     if not SAMPLING.adaptive:
         return N_CHUNKS - 1, None
     look = SAMPLING.first_look
@@ -328,6 +356,51 @@ def _stretch_classes():
 
 
 STRETCH_CLASS = _stretch_classes()
+
+
+def _calibration_inspections():
+    """Per screened class, the target stretch-inspections its margin is measured on (ordered
+    by tau, then by the targets' order; trackuq.decisions.screening.calibration_sample)."""
+    if not SCREENING.enabled:
+        return {}
+    order = {sid: i for i, sid in enumerate(TARGETS)}
+    out = {}
+    for cls in SCREENING.classes:
+        items = sorted(
+            (
+                (sid, tau)
+                for sid in TARGETS
+                if STRETCH_CLASS[sid] == cls
+                for tau in MEASURED[sid]
+            ),
+            key=lambda p: (p[1], order[p[0]]),
+        )
+        out[cls] = screening.calibration_sample(items, SCREENING.calibration_inspections)
+    return out
+
+
+CALIBRATION = _calibration_inspections()
+CALIBRATION_SET = {p for items in CALIBRATION.values() for p in items}
+
+
+def screening_eligible(sid, tau):
+    """Whether (sid, tau) goes through the screening checkpoint first."""
+    tau = int(tau)
+    return (
+        SCREENING.screens(STRETCH_CLASS[sid])
+        and tau > 0
+        and (sid, tau) not in CALIBRATION_SET
+    )
+
+
+def calibration_files(cls, kind):
+    """The chunks of a class's calibration inspections up to the first look (``kind``:
+    local_samples or vehicle), which the full model always runs."""
+    return [
+        f"{RESULTS}/stretches/{sid}/tau_{tau}/{kind}/chunk_{c}.h5"
+        for sid, tau in CALIBRATION.get(cls, [])
+        for c in range(SAMPLING.first_look + 1)
+    ]
 
 
 def stretch_noise_model(wildcards):

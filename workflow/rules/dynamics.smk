@@ -66,7 +66,8 @@ checkpoint decide_sampling:
         "../scripts/decide_sampling.py"
 
 
-# One job per inspection once its sampling stopped: c_sim.csv and sampling.json, C_mod =
+# One job per inspection once its sampling stopped (or its screening decided it: then the fast
+# model's table stands for the chunks): c_sim.csv and sampling.json, C_mod =
 # C_sim exp(B_out) (Eq 20) on the stored C_sim (c_mod.csv), the inspection's figure and its
 # projection on the global model with the residuals (projection.json).
 rule aggregate_inspection:
@@ -75,6 +76,7 @@ rule aggregate_inspection:
         measurement=TAU_MEASUREMENT,
         chunks=lambda wc: sampled_chunks(wc.stretch, wc.tau),
         look=lambda wc: final_look(wc.stretch, wc.tau)[1] or [],
+        screened=screened_table,
         models=stretch_noise_model,
         stretches=f"{DATA_DIR}/stretches.csv",
         thresholds=f"{RESULTS}/thresholds.csv",

@@ -1,5 +1,6 @@
 """One inspection of a stretch once its sampling stopped: the indicators c_1..c_9 of every
-realization with status (c_sim.csv), the record of how many realizations were run and why the
+realization with status (c_sim.csv; the fast model's, bias-corrected, for an inspection decided
+by screening), the record of how many realizations were run and why the
 sampling stopped (sampling.json), C_mod = C_sim exp(B_out) (Eq 20; each realization's B_out
 seeded by (stretch, tau, realization index); without a noise model C_mod is C_sim, column
 noise_model "none"), the figure of the nine indicators' PDFs against their thresholds, and the
@@ -10,7 +11,7 @@ import json
 import pandas as pd
 
 from trackuq.data import measurements
-from trackuq.decisions import adaptive_sampling, evolution_files
+from trackuq.decisions import adaptive_sampling, evolution_files, screening
 from trackuq.dynamics import monte_carlo
 from trackuq.dynamics.indicators import INDICATOR_LABELS
 from trackuq.io import write_csv, write_json
@@ -22,18 +23,22 @@ from trackuq.workflow import run_logged
 with run_logged(snakemake) as log:
     sid, tau = snakemake.wildcards.stretch, int(snakemake.wildcards.tau)
     out = snakemake.output
-    result = monte_carlo.aggregate([monte_carlo.load_chunk(p) for p in snakemake.input.chunks])
-    log.info("%d realizations: %s", len(result.table),
-             result.table["status"].value_counts().to_dict())
     if snakemake.input.look:
         with open(snakemake.input.look) as fh:
             record = json.load(fh)
+    if snakemake.input.screened:  # decided on the fast model: its table, no train chunk
+        realizations = screening.screened_realizations(snakemake.input.screened, record)
     else:
-        record = adaptive_sampling.fixed_decision(len(result.table))
+        realizations = monte_carlo.aggregate(
+            [monte_carlo.load_chunk(p) for p in snakemake.input.chunks]).table
+    log.info("%d realizations: %s", len(realizations),
+             realizations["status"].value_counts().to_dict())
+    if not snakemake.input.look:
+        record = adaptive_sampling.fixed_decision(len(realizations))
         record["chunk"] = len(snakemake.input.chunks) - 1
     record["tau"] = tau
-    record["n_valid"] = int((result.table["status"] != "diverged").sum())
-    write_csv(out.c_sim, result.table, float_format="%.6g")
+    record["n_valid"] = int((realizations["status"] != "diverged").sum())
+    write_csv(out.c_sim, realizations, float_format="%.6g")
     write_json(out.sampling, record)
 
     # C_mod from C_sim as stored (6 significant digits): the numbers every later stage reads

@@ -2,7 +2,7 @@
 maintenance forecast (paper section 5.2 and its prospect), fitted since the stretch's last
 maintenance, with the action and its words."""
 from trackuq import seeds
-from trackuq.decisions import evolution, evolution_files, forecast, ranking
+from trackuq.decisions import evolution, evolution_files, forecast, ranking, screening
 from trackuq.io import write_csv
 from trackuq.workflow import run_logged
 
@@ -24,6 +24,7 @@ with run_logged(snakemake) as log:
             "; ".join(dict.fromkeys([w for w in str(x).split("; ") if w] + warnings))
             for x in table["warnings"]]
     sampling = evolution_files.read_sampling(snakemake.input.sampling)
+    table = screening.mark_screened(table, sampling)  # unchanged when none was screened
     table = ranking.add_actions(table, evolution_files.last_n_more(sampling))
     write_csv(snakemake.output.summary, evolution.summary_table(evo))
     write_csv(snakemake.output.exceedance, fc.exceedance)

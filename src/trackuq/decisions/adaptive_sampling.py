@@ -37,6 +37,7 @@ STOP_REASONS = {
     "decided": "every decision certain",
     "cap": "cap of realizations reached with a decision still undecided",
     "fixed": "fixed number of realizations",
+    "screened": "decided on the fast train model within its measured margin (no train runs)",
 }
 
 

@@ -24,11 +24,18 @@ move the count. The margins are measured per curvature class on tracks the scree
 applied to (:func:`measure_margins`), as a high quantile of the errors times a safety factor;
 a class without a measured margin is never screened (curves: flange contact, where the linear
 model is not good enough).
+
+In the workflow (:func:`screen_looks`) the rule is taken at the adaptive sampler's looks: an
+inspection is screened at the first look where every label is decided on the bracket, and
+only if the workflow's own decision (:func:`trackuq.decisions.exceedance.decide_sample`, tail
+model and count) on the fast model's bias-corrected values, the C the later stages read for
+it, is the same; otherwise it goes to the full model.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
@@ -36,6 +43,7 @@ import pandas as pd
 from trackuq.decisions import exceedance
 from trackuq.dynamics.indicators import INDICATOR_LABELS
 from trackuq.errors import DataError
+from trackuq.settings import SectionSettings
 
 #: Quantile of the measured errors a margin is set at, and the factor on it (estimates: with
 #: a few hundred calibration realizations the 0.99 quantile is known to within about its
@@ -152,3 +160,192 @@ def changed_decisions(screened: dict | None, full: dict) -> list[str]:
     if screened is None:
         return []
     return [lab for lab, d in screened.items() if full.get(lab) != d]
+
+
+# ------------------------------------------------------------------------------ the workflow
+#: Fewest calibration pairs a class's margin is measured on (below: the class is not screened).
+MIN_PAIRS = 20
+#: ``sampling.json`` / ``sampling.csv`` reason of an inspection decided on the fast model.
+SCREENED = "screened"
+
+
+@dataclass(frozen=True)
+class ScreeningSettings(SectionSettings):
+    """Config section ``screening``: whether, and in which classes, the fast model decides."""
+
+    SECTION: ClassVar[str] = "screening"
+    enabled: bool
+    classes: tuple
+    calibration_inspections: int
+    margin_quantile: float
+    margin_factor: float
+
+    def screens(self, curvature_class: str) -> bool:
+        return bool(self.enabled) and curvature_class in self.classes
+
+
+def calibration_sample(inspections, n: int) -> list:
+    """The ``n`` stretch-inspections of a class its margin is measured on, evenly spaced over
+    ``inspections`` (ordered by tau, then along the line, so that the sample spans the
+    inspections' dates and the line); all of them when there are ``n`` or fewer."""
+    items = list(inspections)
+    if len(items) <= n:
+        return items
+    idx = np.unique(np.round(np.linspace(0, len(items) - 1, int(n))).astype(int))
+    return [items[i] for i in idx]
+
+
+def margin_record(c_fast: np.ndarray, c_full: np.ndarray, quantile: float = MARGIN_QUANTILE,
+                  factor: float = MARGIN_FACTOR) -> dict:
+    """A class's margin file (JSON-ready) from paired calibration indicators (n, 9): the
+    margin of :func:`measure_margins`, the bias correction (the median of ln(full / fast) per
+    indicator, what a screened inspection's C is multiplied by) and the error's spread. Fewer
+    than :data:`MIN_PAIRS` usable pairs: no margin (``margin`` None), the class is not
+    screened."""
+    c_fast, c_full = np.asarray(c_fast, float), np.asarray(c_full, float)
+    ok = np.all((c_fast > 0) & (c_full > 0) & np.isfinite(c_fast) & np.isfinite(c_full), axis=1)
+    rec = {"n_pairs": int(ok.sum()), "quantile": float(quantile), "factor": float(factor),
+           "labels": list(INDICATOR_LABELS)}
+    if ok.sum() < MIN_PAIRS:
+        return {**rec, "margin": None, "bias": None,
+                "reason": f"{int(ok.sum())} usable calibration pairs (needs {MIN_PAIRS})"}
+    margin = measure_margins(c_fast, c_full, quantile, factor)
+    e = np.log(c_full[ok] / c_fast[ok])
+    return {**rec, "margin": {"low": margin.low.tolist(), "high": margin.high.tolist()},
+            "bias": np.median(e, axis=0).tolist(), "error_min": e.min(axis=0).tolist(),
+            "error_max": e.max(axis=0).tolist(), "reason": ""}
+
+
+def read_margin(rec: dict) -> tuple[Margin | None, np.ndarray]:
+    """(margin or None, bias (9,)) of a :func:`margin_record`."""
+    if rec.get("margin") is None:
+        return None, np.zeros(len(INDICATOR_LABELS))
+    m = rec["margin"]
+    return Margin(np.asarray(m["low"], float), np.asarray(m["high"], float)), np.asarray(
+        rec["bias"], float)
+
+
+def fast_table(c: np.ndarray) -> pd.DataFrame:
+    """The realization table (the train chunks' columns) of the fast model's C_sim (n, 9):
+    realizations 0..n-1, status ok, no Y/Q or flange-contact figure."""
+    from trackuq.dynamics.monte_carlo import SAVED_COLUMNS
+
+    c = np.asarray(c, float)
+    table = pd.DataFrame(c, columns=list(INDICATOR_LABELS))
+    table.insert(0, "realization", np.arange(len(c)))
+    table.insert(1, "status", "ok")
+    table.insert(2, "reason", "fast linear model, bias-corrected")
+    table["max_YQ"] = np.nan
+    table["flange_contact_share"] = np.nan
+    return table[SAVED_COLUMNS]
+
+
+def screen_looks(c_mod: np.ndarray, thresholds: dict, margin: Margin | None, bias, looks,
+                 confidence: float, risk_level: float, method: str = "one_sided",
+                 **tail) -> dict:
+    """The screening of one inspection at the sampler's looks (JSON-ready, ``sampling.json``'s
+    form when screened).
+
+    ``c_mod``: (n_cap, 9) the fast model's bias-corrected C_mod of realizations 0..n_cap-1
+    (c_fast exp(bias) exp(B_out)); ``looks``: realizations at each look of the adaptive
+    sampler (the cap alone when fixed). The full model's C then lies in
+    [c_mod exp(-bias - low), c_mod exp(high - bias)]. Screened at the first look where the
+    count decides every label on that bracket (:func:`screen`'s rule) and the workflow's own
+    decision on ``c_mod`` (tail model and count, what the evolution stage re-takes) is the
+    same; decided_by ``screening``. Otherwise ``screened`` false: the full model runs."""
+    labels = list(INDICATOR_LABELS)
+    all_labels = labels + [exceedance.ANY]
+    c_mod = np.asarray(c_mod, float)
+    base = {"confidence": confidence, "risk_level": risk_level, "interval": method}
+    if margin is None:
+        return {**base, "screened": False, "reason": "no margin measured for the class"}
+    if not np.isfinite(c_mod).all():
+        raise DataError("screen_looks: the fast model's C_mod must be finite")
+    c_star = np.array([thresholds[lab] for lab in labels], float)
+    bias = np.asarray(bias, float)
+    lo_f, hi_f = np.exp(-bias - margin.low), np.exp(margin.high - bias)
+    tried = []
+    for n in looks:
+        n = int(n)
+        if n > len(c_mod):
+            raise DataError(f"screen_looks: a look at {n} realizations, {len(c_mod)} given")
+        v = c_mod[:n] / c_star
+        k_lo, k_hi = (exceedance.exceedance_counts(v * f) for f in (lo_f, hi_f))
+        d_lo = exceedance.decisions_at_level(k_lo, np.full(k_lo.size, n), confidence,
+                                             risk_level, method)
+        d_hi = exceedance.decisions_at_level(k_hi, np.full(k_hi.size, n), confidence,
+                                             risk_level, method)
+        bracket = np.where(d_hi == "below", "below", np.where(d_lo == "above", "above", "full"))
+        tried.append({"n": n, "on_bracket": int((bracket != "full").sum()), "agree": None})
+        if (bracket == "full").any():
+            continue
+        own = exceedance.decide_sample(v, labels, confidence, risk_level, method, **tail)
+        tried[-1]["agree"] = int((own["decision"].to_numpy() == bracket).sum())
+        if tried[-1]["agree"] < len(all_labels):
+            continue
+        return {**base, "screened": True, "chunk": -1, "stop": True, "reason": SCREENED,
+                "n_realizations": n, "n_valid": n, "undecided": [], "n_more": 0,
+                "looks": tried,
+                "margin": {"low": margin.low.tolist(), "high": margin.high.tolist(),
+                           "bias": bias.tolist()},
+                "decisions": {lab: {"decision": str(d), "decided_by": "screening",
+                                    "n_exceed": int(r.n_exceed), "n_exceed_low": int(kl),
+                                    "n_exceed_high": int(kh), "ci_low": float(r.ci_low),
+                                    "ci_high": float(r.ci_high)}
+                              for lab, d, kl, kh, r in zip(all_labels, bracket, k_lo, k_hi,
+                                                           own.itertuples())}}
+    return {**base, "screened": False, "looks": tried,
+            "reason": "some label is not decided on the fast model's bracket at any look"}
+
+
+def mark_screened(table: pd.DataFrame, sampling: pd.DataFrame) -> pd.DataFrame:
+    """A stretch's forecast table with its screened inspections named (column
+    ``screened_taus``) and ``decided_by`` screening when the last inspection was; unchanged
+    when none was screened. ``sampling``: the stretch's sampling.csv rows."""
+    if sampling.empty or "stopped_because" not in sampling:
+        return table
+    taus = sorted(int(t) for t in sampling.loc[sampling["stopped_because"] == SCREENED, "tau"])
+    if not taus:
+        return table
+    table = table.copy()
+    table["screened_taus"] = ", ".join(map(str, taus))
+    if int(sampling["tau"].max()) in taus:
+        table["decided_by"] = "screening"
+    return table
+
+
+def sampler_looks(settings) -> list[int]:
+    """Realizations at each look of the sampler (``LocalSamplingSettings``): the adaptive
+    looks, or the fixed number alone."""
+    if not settings.adaptive:
+        return [int(settings.n_realizations)]
+    return [settings.chunk_span(c)[1] for c in range(settings.first_look, settings.n_chunks)]
+
+
+def fast_model(vehicle, design, speed_kmh: float, frf, gm, min_wavelength_m: float,
+               indicator_settings=None):
+    """The fast model of one stretch design on the global model's grid (its perfect-track
+    baseline is one run of the nonlinear train)."""
+    from trackuq.dynamics.linear_model import LinearTrainModel
+
+    return LinearTrainModel.for_design(vehicle, design, speed_kmh, frf, step_m=gm.step_m,
+                                       min_wavelength_m=min_wavelength_m,
+                                       indicator_settings=indicator_settings)
+
+
+def fast_indicators(model, gm, coords) -> np.ndarray:
+    """(n, 9) the fast model's C_sim of local-model realizations (reduced coordinates
+    (n, 4, N_eta), rebuilt into tracks as the train chunks do)."""
+    from trackuq.track_model.local_model import rebuild_track
+
+    return np.array([model.indicators(rebuild_track(gm, c)) for c in coords]).reshape(-1, 9)
+
+
+def screened_realizations(path, record: dict) -> pd.DataFrame:
+    """The realizations a screened inspection was decided on: the first ``n_realizations``
+    rows of the screening job's table (``c_sim_fast.csv``)."""
+    table = pd.read_csv(path)
+    n = int(record["n_realizations"])
+    if not record.get("screened") or len(table) < n:
+        raise DataError(f"{path}: {len(table)} realizations for a screened record of {n}")
+    return table.iloc[:n].reset_index(drop=True)

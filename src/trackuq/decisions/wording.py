@@ -194,8 +194,23 @@ def _history_text(row) -> str:
             f"maintenance is logged since.")
 
 
+def _screening_text(row) -> str:
+    """The inspections decided on the fast train model (column ``screened_taus``), if any."""
+    taus = row.get("screened_taus", "")
+    taus = "" if taus is None or (not isinstance(taus, str) and pd.isna(taus)) else str(taus)
+    if not taus.strip():  # read back from CSV, one tau is a number
+        return ""
+    last = (" including the last" if row.get("decided_by") == "screening" else "")
+    return (f" The inspection(s) at tau {taus}{last} were decided by screening: on the fast "
+            f"linear train model, within its measured margin (decided_by: screening).")
+
+
 def reason_text(row) -> str:
     """Why the row says what it says (column ``reason``), from its own columns."""
+    return _reason_text(row) + _screening_text(row)
+
+
+def _reason_text(row) -> str:
     status = row.get("status", "")
     risk = _num(row, "risk_level", 0.05)
     level = level_text(row.get("indicator", ANY), _num(row, "quantile_ratio_last"),
