@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import copy_project
+from conftest import TINY, copy_project, planned_jobs
 
 LINE_WIDE = ("synthesise_line", "check_data", "collect_database", "build_global_model",
              "assemble_synthetic_campaign", "pair_campaign", "rank_stretches", "plot_line_view",
@@ -71,3 +71,23 @@ def test_the_dag_of_a_200_stretch_line_builds_in_a_minute(line_dag):
     sys of the child, so a loaded host inflates it somewhat)."""
     _, cpu = line_dag
     assert cpu < 60.0, f"{cpu:.0f} CPU-s"
+
+
+@pytest.mark.workflow
+def test_screening_gates_the_train_chunks_of_the_inspections_it_may_decide(tmp_path):
+    """The tiny line with screening on, as a dry run: one identification and one margin job
+    for the tangent class, a screening checkpoint for the tangent stretch's inspection that is
+    neither tau 0 nor a calibration inspection (S0008 at tau 1), and no train chunk planned
+    for it before that checkpoint has run; the curve entrance S0003 and the calibration
+    inspections keep their chunks. Broken once: with final_look not reading the screening
+    record, S0008's chunk at tau 1 was planned beside its checkpoint and the test failed."""
+    config = {**TINY, "screening": {"enabled": True, "calibration_inspections": 2}}
+    jobs = planned_jobs(copy_project(tmp_path / "screen", config))
+    count = jobs["rule"].value_counts()
+    assert count.get("identify_fast_model") == 1 and count.get("measure_screening_margin") == 1
+    screened = jobs.loc[jobs["rule"] == "screen_inspection", "wildcards"].tolist()
+    assert screened == ["stretch=S0008, tau=1"]
+    chunks = set(jobs.loc[jobs["rule"] == "run_vehicle", "wildcards"])
+    assert "stretch=S0008, tau=1, chunk=0" not in chunks
+    assert {"stretch=S0008, tau=0, chunk=0", "stretch=S0008, tau=2, chunk=0",
+            "stretch=S0003, tau=1, chunk=0"} <= chunks

@@ -360,7 +360,8 @@ STRETCH_CLASS = _stretch_classes()
 
 def _calibration_inspections():
     """Per screened class, the target stretch-inspections its margin is measured on (ordered
-    by tau, then by the targets' order; trackuq.decisions.screening.calibration_sample)."""
+    by tau, then by the targets' order; trackuq.decisions.screening.calibration_sample).
+    """
     if not SCREENING.enabled:
         return {}
     order = {sid: i for i, sid in enumerate(TARGETS)}
@@ -375,7 +376,9 @@ def _calibration_inspections():
             ),
             key=lambda p: (p[1], order[p[0]]),
         )
-        out[cls] = screening.calibration_sample(items, SCREENING.calibration_inspections)
+        out[cls] = screening.calibration_sample(
+            items, SCREENING.calibration_inspections
+        )
     return out
 
 

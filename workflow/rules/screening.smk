@@ -11,12 +11,12 @@ rule identify_fast_model:
         vehicle=config["vehicle"]["file"],
     output:
         f"{RESULTS}/screening/{{cls}}/frf.npz",
-    wildcard_constraints:
-        cls="|".join(SCREENING.classes),
     log:
         f"{LOGS}/identify_fast_model/{{cls}}.log",
     benchmark:
         f"{BENCH}/identify_fast_model/{{cls}}.tsv"
+    wildcard_constraints:
+        cls="|".join(SCREENING.classes),
     conda:
         CONDA_ENV
     threads: 1
@@ -45,12 +45,12 @@ rule measure_screening_margin:
     output:
         margin=f"{RESULTS}/screening/{{cls}}/margin.json",
         pairs=f"{RESULTS}/screening/{{cls}}/calibration_pairs.csv",
-    wildcard_constraints:
-        cls="|".join(SCREENING.classes),
     log:
         f"{LOGS}/measure_screening_margin/{{cls}}.log",
     benchmark:
         f"{BENCH}/measure_screening_margin/{{cls}}.tsv"
+    wildcard_constraints:
+        cls="|".join(SCREENING.classes),
     conda:
         CONDA_ENV
     threads: 1

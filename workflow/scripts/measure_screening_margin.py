@@ -33,9 +33,11 @@ with run_logged(snakemake) as log:
         design = monte_carlo.track_design(stretches.loc[sid], gm.length_m)
         key = (design.curvature_class, design.length_m, design.radius_m, design.cant_mm)
         if key not in fast_of:
-            fast_of[key] = screening.fast_model(vehicle, design, params.speed_kmh, frf, gm,
-                                                params.min_wavelength_m, indicator_settings)
-        c_fast = screening.fast_indicators(fast_of[key], gm, samples["coords"])
+            fast_of[key] = linear_model.LinearTrainModel.for_design(
+                vehicle, design, params.speed_kmh, frf, step_m=gm.step_m,
+                min_wavelength_m=params.min_wavelength_m, indicator_settings=indicator_settings)
+        c_fast = fast_of[key].indicators_many(
+            local_model.rebuild_track(gm, c) for c in samples["coords"])
         pair = pd.DataFrame({"stretch_id": sid, "tau": tau, "realization": expected})
         for j, lab in enumerate(INDICATOR_LABELS):
             pair[f"{lab}_fast"] = c_fast[:, j]

@@ -35,12 +35,14 @@ with run_logged(snakemake) as log:
     coords = local_model.sample_local(gm, eta_meas, deltas, n, params.seed, sid, tau)
     row = measurements.read_stretches(snakemake.input.stretches).loc[sid]
     cls = row["curvature_class"]
-    fast = screening.fast_model(
+    fast = linear_model.LinearTrainModel.for_design(
         load_vehicle(snakemake.input.vehicle, **params.line),
         monte_carlo.track_design(row, gm.length_m), params.speed_kmh,
-        linear_model.FrequencyResponse.load(snakemake.input.frf), gm, params.min_wavelength_m,
-        IndicatorSettings.from_config(params.indicators))
-    c_fast = screening.fast_indicators(fast, gm, coords) * np.exp(bias)
+        linear_model.FrequencyResponse.load(snakemake.input.frf), step_m=gm.step_m,
+        min_wavelength_m=params.min_wavelength_m,
+        indicator_settings=IndicatorSettings.from_config(params.indicators))
+    c_fast = fast.indicators_many(local_model.rebuild_track(gm, c) for c in coords)
+    c_fast = c_fast * np.exp(bias)  # the class's median error: the C the later stages read
     write_csv(snakemake.output.c_sim, screening.fast_table(c_fast), float_format="%.6g")
     # decided on the numbers as stored, with the same B_out per realization as the full model
     c_sim = pd.read_csv(snakemake.output.c_sim)

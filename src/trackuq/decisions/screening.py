@@ -42,6 +42,7 @@ import pandas as pd
 
 from trackuq.decisions import exceedance
 from trackuq.dynamics.indicators import INDICATOR_LABELS
+from trackuq.dynamics.monte_carlo import SAVED_COLUMNS
 from trackuq.errors import DataError
 from trackuq.settings import SectionSettings
 
@@ -228,8 +229,6 @@ def read_margin(rec: dict) -> tuple[Margin | None, np.ndarray]:
 def fast_table(c: np.ndarray) -> pd.DataFrame:
     """The realization table (the train chunks' columns) of the fast model's C_sim (n, 9):
     realizations 0..n-1, status ok, no Y/Q or flange-contact figure."""
-    from trackuq.dynamics.monte_carlo import SAVED_COLUMNS
-
     c = np.asarray(c, float)
     table = pd.DataFrame(c, columns=list(INDICATOR_LABELS))
     table.insert(0, "realization", np.arange(len(c)))
@@ -320,25 +319,6 @@ def sampler_looks(settings) -> list[int]:
     if not settings.adaptive:
         return [int(settings.n_realizations)]
     return [settings.chunk_span(c)[1] for c in range(settings.first_look, settings.n_chunks)]
-
-
-def fast_model(vehicle, design, speed_kmh: float, frf, gm, min_wavelength_m: float,
-               indicator_settings=None):
-    """The fast model of one stretch design on the global model's grid (its perfect-track
-    baseline is one run of the nonlinear train)."""
-    from trackuq.dynamics.linear_model import LinearTrainModel
-
-    return LinearTrainModel.for_design(vehicle, design, speed_kmh, frf, step_m=gm.step_m,
-                                       min_wavelength_m=min_wavelength_m,
-                                       indicator_settings=indicator_settings)
-
-
-def fast_indicators(model, gm, coords) -> np.ndarray:
-    """(n, 9) the fast model's C_sim of local-model realizations (reduced coordinates
-    (n, 4, N_eta), rebuilt into tracks as the train chunks do)."""
-    from trackuq.track_model.local_model import rebuild_track
-
-    return np.array([model.indicators(rebuild_track(gm, c)) for c in coords]).reshape(-1, 9)
 
 
 def screened_realizations(path, record: dict) -> pd.DataFrame:
