@@ -11,7 +11,7 @@ import pytest
 
 from trackuq.data import synthetic
 from trackuq.data.targets import select_targets
-from trackuq.decisions import adaptive_sampling, exceedance, screening
+from trackuq.decisions import adaptive_sampling, exceedance, screening, wording
 from trackuq.dynamics.indicators import INDICATOR_LABELS
 from trackuq.errors import DataError
 from trackuq.report.figures import line_view
@@ -201,6 +201,45 @@ def test_workflow_screening_never_changes_the_sampler_decision():
     assert changed == 0 and stage == 0
     assert screened >= 25, screened
     assert changed0 >= 3, f"a zero margin should change decisions ({changed0} of {screened0})"
+
+
+def test_screening_records_name_what_was_screened(tmp_path):
+    """The calibration sample spans the inspections; a class with too few pairs has no margin
+    (nothing screened); sampling.csv, the forecast table and the ranking's reason say
+    decided_by screening, and a stretch without a screened inspection is left as it was."""
+    items = [(sid, tau) for tau in range(5) for sid in ("A", "B", "C", "D")]
+    cal = screening.calibration_sample(items, 4)
+    assert cal == [("A", 0), ("C", 1), ("B", 3), ("D", 4)]
+    assert screening.calibration_sample(items[:3], 4) == items[:3]
+    c = np.exp(-2.0 + 0.1 * np.random.default_rng(2).standard_normal((19, 9)))
+    rec = screening.margin_record(c, c * 1.1)
+    assert rec["margin"] is None and "19 usable" in rec["reason"]
+    assert screening.read_margin(rec)[0] is None
+    c = np.exp(-2.0 + 0.1 * np.random.default_rng(3).standard_normal((60, 9)))
+    margin, bias = screening.read_margin(screening.margin_record(c, c * 1.1))
+    np.testing.assert_allclose(bias, np.log(1.1))
+    looks = screening.sampler_looks(SAMPLER)
+    assert looks == [30, 60, 90]
+    record = screening.screen_looks(c * 1.1, C_STAR, margin, bias, looks, CONF, RISK, **TAIL)
+    assert record["screened"] and record["reason"] == screening.SCREENED
+    assert not screening.screen_looks(c, C_STAR, None, bias, looks, CONF, RISK)["screened"]
+    path = tmp_path / "c_sim_fast.csv"
+    screening.fast_table(c * 1.1).to_csv(path, index=False)
+    table = screening.screened_realizations(path, record)
+    assert len(table) == record["n_realizations"] and (table["status"] == "ok").all()
+    row = adaptive_sampling.sampling_row(3, {**record, "tau": 3})
+    assert row["stopped_because"] == "screened" and row["n_chunks"] == 0
+    assert row["decided_by"].startswith("c1: screening")
+    sampling = pd.DataFrame([adaptive_sampling.sampling_row(t, {**record, "tau": t})
+                             for t in (1, 3)])
+    sampling.loc[0, "stopped_because"] = "decided"
+    forecast = pd.DataFrame({"indicator": ["c1", "any"], "decided_by": ["count", "count"]})
+    marked = screening.mark_screened(forecast, sampling)
+    assert (marked["screened_taus"] == "3").all() and (marked["decided_by"] == "screening").all()
+    assert "decided by screening" in wording._screening_text(marked.iloc[1])
+    assert "including the last" in wording._screening_text({**marked.iloc[1], "screened_taus": 3})
+    sampling["stopped_because"] = "decided"
+    assert screening.mark_screened(forecast, sampling) is forecast
 
 
 # ------------------------------------------------------------------------------ line view
