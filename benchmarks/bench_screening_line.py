@@ -45,7 +45,10 @@ def main():
     for path in sorted((a / "stretches").glob("*/tau_*/sampling.json")):
         sid, tau = path.parts[-3], int(path.parts[-2].split("_")[1])
         rec_a, dec_a = decisions(path)
-        rec_b, dec_b = decisions(b / "stretches" / sid / f"tau_{tau}" / "sampling.json")
+        other = b / "stretches" / sid / f"tau_{tau}" / "sampling.json"
+        if not other.is_file():  # the full run stopped before this inspection
+            continue
+        rec_b, dec_b = decisions(other)
         screened = rec_a.get("reason") == "screened"
         rows.append({"stretch_id": sid, "tau": tau, "screened": screened,
                      "n_screened": rec_a["n_realizations"], "n_full": rec_b["n_realizations"],
@@ -80,11 +83,14 @@ def main():
               + ", ".join(f"{v:.2f}" for v in r.max(axis=0)))
         print(f"realizations with an error outside the margin: {outside} of {pairs}")
     for name, folder in (("screened", a), ("full", b)):
+        if not (folder / "maintenance_ranking.csv").is_file():
+            print(f"ranking ({name}): not made")
+            continue
         rank = pd.read_csv(folder / "maintenance_ranking.csv")
         print(f"ranking ({name}): " + ", ".join(
             f"{r.stretch_id} {r.status}" for r in rank.itertuples()))
     saved = 0.0
-    for r in scr.itertuples():
+    for r in scr.itertuples():  # the full run's chunks of the inspections the other screened
         saved += cpu(b, "run_vehicle", f"{r.stretch_id}_tau{r.tau}_chunk*.tsv")
     own = {rule: cpu(a, rule) for rule in ("identify_fast_model", "measure_screening_margin",
                                            "screen_inspection")}
