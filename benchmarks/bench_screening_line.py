@@ -42,8 +42,13 @@ def main():
     a, b = args.screened, args.full
     rows, outside, pairs = [], 0, 0
     ratios = []
-    for path in sorted((a / "stretches").glob("*/tau_*/sampling.json")):
-        sid, tau = path.parts[-3], int(path.parts[-2].split("_")[1])
+    for folder in sorted((a / "stretches").glob("*/tau_*")):
+        sid, tau = folder.parts[-2], int(folder.parts[-1].split("_")[1])
+        path = folder / "sampling.json"
+        if not path.is_file():  # the screened run stopped after its screening checkpoints
+            path = folder / "screening" / "screening.json"
+            if not path.is_file() or not json.loads(path.read_text())["screened"]:
+                continue
         rec_a, dec_a = decisions(path)
         other = b / "stretches" / sid / f"tau_{tau}" / "sampling.json"
         if not other.is_file():  # the full run stopped before this inspection
@@ -55,7 +60,8 @@ def main():
                      "agree": dec_a == dec_b,
                      "any_screened": dec_a.get("any"), "any_full": dec_b.get("any")})
         if screened:
-            fast = pd.read_csv(a / "stretches" / sid / f"tau_{tau}" / "c_sim.csv")
+            fast = pd.read_csv(folder / "screening" / "c_sim_fast.csv").iloc[
+                : rec_a["n_realizations"]]
             full = pd.read_csv(b / "stretches" / sid / f"tau_{tau}" / "c_sim.csv")
             n = min(len(fast), len(full))
             c_fast, c_full = (t[LABELS].to_numpy(float)[:n] for t in (fast, full))
@@ -71,9 +77,9 @@ def main():
     pd.set_option("display.width", 160)
     print(table.to_string(index=False))
     scr = table[table["screened"]]
-    print(f"\nstretch-inspections: {len(table)}, screened {len(scr)}, screened decisions equal "
-          f"to the full run's: {int(scr['agree'].sum())} of {len(scr)}; all inspections "
-          f"agreeing: {int(table['agree'].sum())} of {len(table)}")
+    print(f"\nstretch-inspections compared: {len(table)}, screened {len(scr)}, screened "
+          f"decisions equal to the full run's: {int(scr['agree'].sum())} of {len(scr)}; all "
+          f"inspections agreeing: {int(table['agree'].sum())} of {len(table)}")
     if ratios:
         r = np.vstack(ratios)
         print(f"full / fast (bias-corrected) C over the screened inspections' {len(r)} "
