@@ -202,8 +202,10 @@ def identify(vehicle, design: TrackDesign, speed_kmh: float, step_m: float = 0.5
             with np.errstate(invalid="ignore", divide="ignore"):
                 H[k, c] = np.where(pxx > 0, pxy / pxx, 0.0)
             coh[k, c] = cxy
-    settings = dict(length_m=length_m, segment_s=segment_s, rms_mm=rms_mm, band_m=list(band_m),
-                    seed=seed, step_m=step_m, min_wavelength_m=min_wavelength_m)
+    # plain Python numbers: the file stores them as a literal (a NumPy scalar's repr is not one)
+    settings = dict(length_m=float(length_m), segment_s=float(segment_s), rms_mm=float(rms_mm),
+                    band_m=[float(b) for b in band_m], seed=int(seed), step_m=float(step_m),
+                    min_wavelength_m=float(min_wavelength_m))
     design_rec = dict(curvature_class=ident.curvature_class, radius_m=float(ident.radius_m),
                       cant_mm=float(ident.cant_mm))
     return FrequencyResponse(f_hz, H, tuple(outputs), float(speed_kmh), design_rec, settings,
