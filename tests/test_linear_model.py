@@ -62,3 +62,17 @@ def test_sinusoid_amplitude_and_phase_of_bogie_and_carbody_accelerations():
         af, al = lock_in(sf, yf, WAVES[ch]), lock_in(sl, yl, WAVES[ch])
         assert abs(al) == pytest.approx(abs(af), rel=0.05), name
         assert abs(np.angle(al / af)) < 0.05, name
+
+
+def test_frequency_response_file_round_trip_of_a_tangent(tmp_path):
+    """A tangent's identification design has an infinite radius and the grid step may come as
+    a NumPy scalar; both are read back. Broken once: stored as a Python repr and read with
+    ast.literal_eval, 'inf' made the tangent's file unreadable and this test failed."""
+    design = {"curvature_class": "tangent", "radius_m": float("inf"), "cant_mm": 0.0}
+    frf = linear_model.FrequencyResponse(
+        np.arange(3.0), np.ones((1, 4, 3), complex), ("bogie1_lat",), 300.0, design,
+        {"step_m": float(np.float64(0.5))}, np.ones((1, 4, 3)), 1.0)
+    frf.save(tmp_path / "frf.npz")
+    back = linear_model.FrequencyResponse.load(tmp_path / "frf.npz")
+    assert back.design == design and back.settings == {"step_m": 0.5}
+    np.testing.assert_array_equal(back.H, frf.H)

@@ -27,7 +27,7 @@ comes per indicator and where it is not good enough.
 
 from __future__ import annotations
 
-import ast
+import json
 import time
 from dataclasses import dataclass, field
 
@@ -109,7 +109,8 @@ class FrequencyResponse:
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, f_hz=self.f_hz, H=self.H, coherence=self.coherence,
                      outputs=np.array(self.outputs), speed_kmh=self.speed_kmh,
-                     design=np.array(repr(self.design)), settings=np.array(repr(self.settings)),
+                     design=np.array(json.dumps(self.design)),
+                     settings=np.array(json.dumps(self.settings)),
                      cpu_s=self.cpu_s)
 
     @classmethod
@@ -117,8 +118,8 @@ class FrequencyResponse:
         try:
             with np.load(path) as f:
                 return cls(f["f_hz"], f["H"], tuple(str(o) for o in f["outputs"]),
-                           float(f["speed_kmh"]), ast.literal_eval(str(f["design"])),
-                           ast.literal_eval(str(f["settings"])), f["coherence"],
+                           float(f["speed_kmh"]), json.loads(str(f["design"])),
+                           json.loads(str(f["settings"])), f["coherence"],
                            float(f["cpu_s"]))
         except (OSError, KeyError, ValueError) as err:
             raise DataError(f"{path}: not a frequency-response file ({err})") from err
@@ -202,7 +203,7 @@ def identify(vehicle, design: TrackDesign, speed_kmh: float, step_m: float = 0.5
             with np.errstate(invalid="ignore", divide="ignore"):
                 H[k, c] = np.where(pxx > 0, pxy / pxx, 0.0)
             coh[k, c] = cxy
-    # plain Python numbers: the file stores them as a literal (a NumPy scalar's repr is not one)
+    # plain Python numbers, for the file's JSON
     settings = dict(length_m=float(length_m), segment_s=float(segment_s), rms_mm=float(rms_mm),
                     band_m=[float(b) for b in band_m], seed=int(seed), step_m=float(step_m),
                     min_wavelength_m=float(min_wavelength_m))
