@@ -4,6 +4,8 @@
     python benchmarks/bench_output_noise.py --fit-only
     python benchmarks/bench_output_noise.py --selection-power 20,40,60,80,120,200 --trials 8
     python benchmarks/bench_output_noise.py --replicates 10 --pairs 20   # cost of B_out's bootstrap
+    python benchmarks/bench_output_noise.py --marginal-ks 0,1,2 --pairs 341   # B_out's shape
+    python benchmarks/bench_output_noise.py --marginal-ks 0,1,2 --candidate 9,2   # one (N_g, p)
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_output_noise.py   # one core per process
 
 Targets on 2 cores: <= 20 s per fit at (N_g, p) = (7, 2) on 341 pairs with 100,000 samples,
@@ -54,14 +56,29 @@ def main() -> None:
     ap.add_argument("--selection-power", metavar="NU_LIST",
                     help="rates of the held-out selection on known laws at these campaign sizes")
     ap.add_argument("--trials", type=int, default=8)
+    ap.add_argument("--law", choices=("skewed", "heavy"), default="skewed",
+                    help="with --selection-power: the skewed law of model_checks (default) or "
+                         "heavy_tailed_law (rate of p >= 2 only)")
+    ap.add_argument("--marginal-ks", metavar="SEEDS",
+                    help="KS of every B_out marginal against the true law of heavy_tailed_law, "
+                         "one identification per seed (default settings, no replicates)")
+    ap.add_argument("--candidate", metavar="NG,P",
+                    help="with --marginal-ks: fit this (N_g, p) only instead of the selection")
     ap.add_argument("--replicates", type=int, default=0,
                     help="measure the cost of R bootstrap replicates at the default settings")
     args = ap.parse_args()
     if args.selection_power:
-        selection_power([int(v) for v in args.selection_power.split(",")], args.trials)
+        nus = [int(v) for v in args.selection_power.split(",")]
+        if args.law == "heavy":
+            heavy_power(nus, args.trials)
+        else:
+            selection_power(nus, args.trials)
         return
     if args.replicates:
         replicate_cost(args.pairs, args.replicates)
+        return
+    if args.marginal_ks:
+        marginal_ks([int(v) for v in args.marginal_ks.split(",")], args.pairs, args.candidate)
         return
     settings = on.OutputNoiseSettings.from_config({"n_samples": 100_000,
                                                    "n_samples_search": 10_000})
@@ -116,6 +133,57 @@ def selection_power(nus, trials: int) -> None:
               f"{np.median([np.median(r['skew_rel_err_model']) for r in sk]):.2f} "
               f"(data {np.median([np.median(r['skew_rel_err_data']) for r in sk]):.2f}); "
               f"{cpu:.0f} CPU-s for {2 * trials} identifications", flush=True)
+
+
+def marginal_ks(seeds, nu: int, candidate: str | None) -> None:
+    """Per seed: nu pairs of model_checks.heavy_tailed_law (seeded by the seed), identify
+    (default settings, replicates 0; only ``candidate`` when given), 100,000 draws of B_out, and
+    the two-sample KS of each marginal against 1,000,000 draws of the law; the pairs' own KS
+    against the same reference is what nu points differ from the law by chance."""
+    values = {"replicates": 0}
+    if candidate:
+        ng, p = (int(v) for v in candidate.split(","))
+        values |= {"ng_range": [ng, ng], "p_range": [p, p]}
+    s = on.OutputNoiseSettings.from_config(values)
+    reference = model_checks.heavy_tailed_law(1_000_000, np.random.default_rng(987654))
+    print(f"load average={os.getloadavg()[0]:.1f}, nu={nu}, selection={s.selection}, "
+          f"n_samples={s.n_samples}")
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        b = model_checks.heavy_tailed_law(nu, rng)
+        c_exp, c_sim = model_checks.pairs_from_b(b, rng)
+        t = clock()
+        m = on.identify(c_exp, c_sim, s, curvature_class="tangent")
+        cpu, _ = since(t)
+        ks = model_checks.marginal_ks(m.sample(100_000, np.random.default_rng([seed, 2])),
+                                      reference)
+        own = model_checks.marginal_ks(b, reference)
+        print(f"seed {seed}: ({m.ng}, {m.p}) in {cpu:.0f} CPU-s; KS of B_out max {ks.max():.3f} "
+              f"(b{int(np.argmax(ks)) + 1}), per marginal {' '.join(f'{k:.3f}' for k in ks)}; "
+              f"the pairs' own max {own.max():.3f}", flush=True)
+
+
+def heavy_power(nus, trials: int) -> None:
+    """Rate of p >= 2 (the selection sees the skew) on nu pairs of model_checks.heavy_tailed_law,
+    at the settings of :func:`selection_power`, and how often the Gaussian-germ warning names a
+    non-Gaussian marginal when p = 1 is selected."""
+    s = on.OutputNoiseSettings.from_config({"n_samples": 5000, "n_samples_search": 2000,
+                                            "replicates": 0})
+    for nu in nus:
+        t = clock()
+        picks, named = [], 0
+        for k in range(trials):
+            rng = np.random.default_rng([7, nu, k, 2])
+            b = model_checks.heavy_tailed_law(nu, rng)
+            c_exp, c_sim = model_checks.pairs_from_b(b, rng)
+            m = on.identify(c_exp, c_sim, s, seed=7 + k, curvature_class=f"heavy-{nu}")
+            picks.append((m.ng, m.p))
+            named += m.p == 1 and any("is not Gaussian" in w for w in m.warnings)
+        cpu, _ = since(t)
+        print(f"nu = {nu:4d}: p >= 2 on the heavy-tailed law "
+              f"{np.mean([p >= 2 for _, p in picks]):.2f} ({', '.join(map(str, picks))}); "
+              f"Gaussian germ with a non-Gaussian marginal named {named}/{trials}; "
+              f"{cpu:.0f} CPU-s", flush=True)
 
 
 def replicate_cost(nu: int, n_rep: int) -> None:
