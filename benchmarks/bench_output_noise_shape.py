@@ -17,7 +17,10 @@ law moved to the pairs' own mean and standard deviation per marginal, which any 
 Eqs 21, 27 and 28 shares (its mean and covariance are the pairs').
 
 Laws: ``heavy`` = trackuq.calibration.model_checks.heavy_tailed_law; ``lognormal`` = the
-correlated shifted-lognormal law of tests/test_output_noise.py (``skewed_law``, repeated here).
+correlated shifted-lognormal law of tests/test_output_noise.py (``skewed_law``, repeated here);
+``skewed`` = model_checks.skewed_law, quadratic in a 9-D Gaussian, so inside the family of
+(9, 2): there the true law's own [y] (least squares of eta on the fit's basis over fresh draws,
+retracted to the manifold) is scored as well (``truth``), on the same fresh germ sample.
 KS: two-sample, 100,000 draws of B_out against 1,000,000 of the law (reference seed 987654).
 """
 
@@ -47,7 +50,8 @@ def lognormal_law(n: int, rng: np.random.Generator) -> np.ndarray:
     return scale * (np.exp(s * z) - np.exp(s**2 / 2)) / np.abs(s)
 
 
-LAWS = {"heavy": model_checks.heavy_tailed_law, "lognormal": lognormal_law}
+LAWS = {"heavy": model_checks.heavy_tailed_law, "lognormal": lognormal_law,
+        "skewed": model_checks.skewed_law}
 
 
 def ascent(fg, y, max_iter, rel_tol, monitor):
@@ -111,6 +115,19 @@ def fit_fresh(eta, ng, p, s, rng, rounds=1, bandwidth_factor=1.0) -> on.PCEFit:
     return on.PCEFit(ng, p, alphas, polar_retraction(y), basis, float("nan"), 0)
 
 
+def true_fit(f: on.PCEFit, pca: on.PCANormalisation) -> on.PCEFit:
+    """The (9, 2) [y] of model_checks.skewed_law itself on the basis of fit f: eta of the law's
+    draws regressed on the transformed Hermite basis of the same germs, retracted."""
+    xi = np.random.default_rng(4242).standard_normal((200_000, 9))
+    z = xi
+    x = ((z + model_checks.SKEW_C * (z**2 - 1)) / np.sqrt(1 + 2 * model_checks.SKEW_C**2)
+         * model_checks.SKEW_SCALE)
+    eta = pca.to_eta(x @ model_checks.MIXING)
+    psi = f.basis.apply(hermite_basis(xi, f.alphas))
+    y = np.linalg.lstsq(psi.T, eta - eta.mean(axis=0), rcond=None)[0].T
+    return on.PCEFit(f.ng, f.p, f.alphas, polar_retraction(y), f.basis, float("nan"), 0)
+
+
 def fresh_loglik(f: on.PCEFit, eta, n: int) -> float:
     """Eq 29 at the data under the KDE of n fresh draws of the fitted law."""
     return KDELogLikelihood(eta, f.eta_sample(n, np.random.default_rng(99)).T).value(np.eye(9))
@@ -162,6 +179,13 @@ def main() -> None:
                   f"{fresh_loglik(f, eta, s.n_samples):8.1f}; KS max {ks.max():.3f} "
                   f"(b{int(np.argmax(ks)) + 1}) | {' '.join(f'{k:.3f}' for k in ks)}; the pairs' "
                   f"own max {own.max():.3f}", flush=True)
+            if args.law == "skewed" and (ng, p) == (9, 2) and variant == "base":
+                t = true_fit(f, pca)
+                ks = model_checks.marginal_ks(
+                    pca.to_b(t.eta_sample(100_000, np.random.default_rng([seed, 2]))), reference)
+                print(f"seed {seed} truth    fresh-germ log-likelihood "
+                      f"{fresh_loglik(t, eta, s.n_samples):8.1f}; KS max {ks.max():.3f} | "
+                      f"{' '.join(f'{k:.3f}' for k in ks)}", flush=True)
 
 
 if __name__ == "__main__":

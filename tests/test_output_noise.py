@@ -507,8 +507,10 @@ def test_gaussian_germ_warning_sees_skewed_pairs(seed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the target is not met: B_out's marginals at 341 pairs "
-                   "are 0.12-0.17 from the law (docs/validation.md, section Output noise)")
+@pytest.mark.xfail(strict=True, reason="the target is not met: at 341 pairs Eq 29 ranks laws "
+                   "0.08-0.13 from the truth above the truth, and the pairs' own moments (Eq 27) "
+                   "alone put heavy-tailed marginals 0.09-0.22 away; fitting on fresh germs does "
+                   "not help (docs/validation.md, section Output noise)")
 def test_b_out_marginals_within_ks_008_of_a_heavy_tailed_law_at_341_pairs(seed):
     """341 pairs (the paper's tangent class) of a known skewed, heavy-tailed, correlated law
     outside the PCE family (model_checks.heavy_tailed_law): the one-sample KS of every B_out
