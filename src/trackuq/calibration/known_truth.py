@@ -453,7 +453,9 @@ def score_forecast_case(evo, truth, settings: ForecastSettings, g, priors=None) 
     return {"form": truth["form"], "status": row["status"], "covered": covered,
             "early": early, "within_horizon": within, "dated": dated,
             "band_width_years": width, "closed_narrow": bool(np.isfinite(width)
-                                                             and width <= 1.5),
+                                                             and width <= NARROW_YEARS),
+            # the band's upper end beyond the horizon (a share of the draws never crosses)
+            "band_open": bool(banded and pd.isna(row["band_high"])),
             "true_years_after_last": true - t_last,
             "date_error_years": years(row["date"]) - true if np.isfinite(true) else np.nan,
             "horizon_years_after_last": horizon_end - t_last, "chosen_form": row["form"],
@@ -522,11 +524,14 @@ def forecast_checks(cases: pd.DataFrame, settings: ForecastSettings) -> pd.DataF
     inside = crossing[crossing["within_horizon"]]
     if len(inside):
         kn, n = int(inside["closed_narrow"].sum()), len(inside)
+        wide = np.isfinite(inside["band_width_years"]) & ~inside["closed_narrow"]
         rows.append(_row("forecast", f"closed band at most {NARROW_YEARS:g} years wide",
                          NARROW_TARGET, kn / n, n, kn / n >= NARROW_TARGET,
                          f"crossings within the horizon; accepted at >= {NARROW_TARGET:g}; "
                          f"{ci_text(kn, n)}; median width "
-                         f"{np.median(inside['band_width_years']):.2f} years"))
+                         f"{np.median(inside['band_width_years']):.2f} years; open (upper end "
+                         f"beyond the horizon) {inside['band_open'].mean():.3f}, closed wider "
+                         f"{wide.mean():.3f}"))
     return pd.DataFrame(rows, columns=CALIBRATION_COLUMNS)
 
 
