@@ -212,7 +212,8 @@ class TrainSimulator:
                 err = f"non-finite values in {', '.join(bad[:4])}"
         except Exception as exc:          # Exudyn raises RuntimeError/ValueError on divergence
             err = f"{type(exc).__name__}: {str(exc).strip()[:200]}"
-        rec = dict(h=h, cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - w0, error=err)
+        rec = dict(h=h, cpu_s=time.process_time() - c0, wall_s=time.perf_counter() - w0, error=err,
+                   to_s=round(float(t_end), 6))
         if start is not None:
             rec["from_s"] = round(float(start[0]), 6)
         return resp, err, rec
