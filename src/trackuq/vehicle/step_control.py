@@ -308,12 +308,12 @@ class StepControl:
         dt = self.sim.model.snapshot_dt
         late = self.event_times(piece, severe=True)
         late = late[late > t2 - REFINE_TAIL_S]
+        t_on = math.ceil((late[-1] + REFINE_TAIL_S) / dt - 1e-9) * dt if late.size else t2
         t_next, t2_next = self._window(resp, t2)
-        merge = math.isfinite(t2_next) and t_next < self._rejoin(t2)
+        merge = math.isfinite(t2_next) and t_next < self._rejoin(t_on)
         if not (late.size or merge):
             return None
-        t_on = math.ceil((late[-1] + REFINE_TAIL_S) / dt - 1e-9) * dt if late.size else t2
-        return max(t_on, t2_next if merge else t2, t2 + dt)
+        return max(t_on, t2_next if merge else t_on, t2 + dt)
 
     def _rejoin(self, t2: float) -> float:
         """The earliest start of a next window after a finer run that ends its window at t2:
