@@ -144,8 +144,7 @@ def test_separated_clusters_of_severe_events_are_refined_on_their_own(monkeypatc
     one window from the run's first contact event to its last severe event), which refines
     more of the run. Broken twice, the test failed both times: clusters never split (one
     window) fails the two windows; the second cluster's finer run not spliced in (its records
-    stay the run at h's) fails the figures (the second defect's c5 and max Y/Q off by 0.4 %
-    and 3 %, RECHECK)."""
+    stay the run at h's) fails the figures (c5 0.7 % and the largest Y/Q 2.9 % off)."""
     length = 320.0
     v = load_vehicle(VEHICLE, {"contact": {"geometry": "cone"}, "track": {"model": "rigid"}})
     sim = make_simulator(v, TrackDesign("tangent", length), 0.5, 300.0)
