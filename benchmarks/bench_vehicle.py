@@ -13,7 +13,7 @@ shared host the CPU time of the same run varies too (measured: 2.1 to 4.7 CPU-s 
 within minutes, a right-hand side 43 to 67 us), so each run is repeated (``--repeat``, default
 3; the runs are deterministic) and the least CPU time is reported, with the largest over it.
 Each case also prints the solver's work (Newton right-hand sides and Jacobians per step; a refined
-run: the simulated seconds at the finer steps and in how many windows) and, for
+run: the simulated seconds at the finer steps) and, for
 the first consist, where the time goes on German high-interference track and the synthetic
 stretch (cProfile of one run, which inflates the Python parts somewhat): Exudyn's C++
 integrator (bodies, suspensions, Newton, factorisation), the numba contact kernel called by the
@@ -85,13 +85,12 @@ def report(label, raw, cpu, ctl, t_end):
     # simulated seconds run at a step finer than the first (the step control's refinement)
     fine = sum(r.get("to_s", t_end) - r.get("from_s", 0.0) for r in tries[1:]
                if r["h"] < tries[0]["h"])
-    windows = len(ctl.get("clusters") or [])
     rhs, jac = ctl.get("work", (0, 0))
     rerun = sum(r["cpu_s"] for r in tries[1:])
     print(f"{label}: {raw.status} {cpu:.1f} CPU-s, {cpu / t_end:.3f} CPU-s per simulated s "
           f"(steps {ctl.get('steps_s')}, trigger: {ctl.get('trigger') or 'none'}"
-          f"{f'; rerun {rerun:.1f} CPU-s, {fine:.2f} s at finer steps' if rerun else ''}"
-          f"{f' in {windows} windows' if windows else ''}); {rhs / max(steps, 1):.1f} RHS and "
+          f"{f'; rerun {rerun:.1f} CPU-s, {fine:.2f} s at finer steps' if rerun else ''}); "
+          f"{rhs / max(steps, 1):.1f} RHS and "
           f"{jac / max(steps, 1):.2f} Jacobians per step; max Y/Q {raw.max_YQ:.2f}; "
           f"peak RSS {rss_mb():.0f} MB; least of {REPEAT}, largest x{ctl.get('spread', 1):.2f}",
           flush=True)

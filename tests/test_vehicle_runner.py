@@ -3,17 +3,14 @@ run with contact events from a state stored before them, the run-out of each cha
 fail: a lead-in computed on a realization's rails makes a run depend on the one before it; a
 restart that misses the state, its velocities or its time departs by the static wheel load; a
 refinement from the start or without the coarse records changes the samples before the events;
-a run-out from the last body alone shortens the accelerometers' signal; one refinement window
-over separated clusters of severe events refines the track between them for nothing."""
+a run-out from the last body alone shortens the accelerometers' signal."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 from scipy import signal
-from test_vehicle_safety import FLOORS, figures, lateral_defect
+from test_vehicle_safety import lateral_defect
 
 from trackuq.data.synthetic import reference_spectrum_track
 from trackuq.dynamics.monte_carlo import make_simulator
@@ -133,51 +130,6 @@ def test_a_refined_run_keeps_the_records_before_its_first_contact_event(veh, mon
         assert np.array_equal(again.channels[c][1][:k2 - 1], raw.channels[c][1][:k2 - 1]), c
     fig, fig2 = sim.step_figures(raw)[0], sim.step_figures(again)[0]
     assert runner.relative_change(fig, fig2, sim.step_figures(raw)[1]) < 1e-3
-
-
-def test_separated_clusters_of_severe_events_are_refined_on_their_own(monkeypatch):
-    """Two lateral defects 160 m apart (8 and 9 mm, cone law, rigid track) put two
-    clusters of severe events 1.9 s apart in the run at h: each is refined on its own window,
-    from REFINE_LEAD_S before its first contact event within REFINE_LOOKBACK_S of its first
-    severe event, and the run at h stands between them (its records bitwise); c1..c9 and the
-    largest Y/Q agree within 0.2 % with the single-window scheme (REFINE_LOOKBACK_S infinite:
-    one window from the run's first contact event to its last severe event), which refines
-    more of the run. Broken twice, the test failed both times: clusters never split (one
-    window) fails the two windows; the second cluster's finer run not spliced in (its records
-    stay the run at h's) fails the figures (c5 0.7 % and the largest Y/Q 2.9 % off)."""
-    length = 320.0
-    v = load_vehicle(VEHICLE, {"contact": {"geometry": "cone"}, "track": {"model": "rigid"}})
-    sim = make_simulator(v, TrackDesign("tangent", length), 0.5, 300.0)
-    irr = lateral_defect(length) + lateral_defect(length, amplitude_mm=9.0, start_m=210.0)
-    coarse = sim.run_at_step(irr)
-    raw = sim.run(irr)
-    ctl = raw.info["step_control"]
-    windows = ctl["clusters"]
-    assert ctl["converged"] and len(ctl["steps_s"]) == 2 and len(windows) >= 2
-    sev = sim.step_control.event_times(coarse, severe=True)
-    ev = sim.step_control.event_times(coarse)
-    dt, fs = sim.model.snapshot_dt, sim.fs
-    edge = runner.SPLICE_EDGE_S
-    for w in windows:                   # each window starts before the contact leading in
-        t_a = sev[sev >= w["from_s"]][0]
-        t_c = ev[ev >= t_a - step_control.REFINE_LOOKBACK_S][0]
-        assert t_c - runner.REFINE_LEAD_S - dt < w["from_s"] <= t_c - runner.REFINE_LEAD_S + 1e-9
-    gaps = [(a["to_s"], b["from_s"]) for a, b in zip(windows, windows[1:], strict=False)
-            if a["rest"] == "run at h" and b["from_s"] > a["to_s"] + 0.2]
-    assert gaps                         # the run at h between two windows, bitwise
-    for t_a, t_b in gaps:
-        k_a, k_b = int(round((t_a + edge) * fs)) + 1, int(round((t_b + edge) * fs))
-        assert not np.any((sev > t_a) & (sev < t_b))
-        for c in raw.channels:
-            assert np.array_equal(raw.channels[c][1][k_a:k_b], coarse.channels[c][1][k_a:k_b]), c
-    monkeypatch.setattr(step_control, "REFINE_LOOKBACK_S", math.inf)
-    single = sim.run(irr)
-    one = single.info["step_control"]
-    assert len(one["clusters"]) == 1 and one["converged"]
-    assert one["fine_s"] > ctl["fine_s"] + 0.1
-    a, b = figures(raw, length), figures(single, length)
-    dev = np.abs(a - b) / np.maximum(np.abs(b), FLOORS)
-    assert dev.max() <= 2e-3, dev
 
 
 def test_the_run_ends_with_each_channels_run_out(veh):

@@ -5,19 +5,15 @@ Every run is made at the simulator's step h (``simulation.step_s``). A run that 
 wheel unloaded below ``STEP_CHECK_MIN_Q_RATIO`` of its static load at any instant, or a failed
 solve) is refined at h/2, h/4, ... down to ``simulation.min_step_s`` until its figures (the
 caller's ``figures(response)``, default :func:`force_figures`) change by less than
-``simulation.step_tolerance`` between two steps; the finest run is kept. A refined run keeps
-the run at h wherever that has no severe event: each cluster of severe events is refined on its
-own window, from the state the run at h stored ``REFINE_LEAD_S`` before the first contact event
-(flange contact, or a wheel below ``EVENT_UNLOADED`` of its static load) at most
-``REFINE_LOOKBACK_S`` before the cluster's first severe event, to ``REFINE_TAIL_S`` after its
-last severe event (a failed run is refined from the start). There the run at h stands again if
-its state agrees with the finer run's (``REST_MATCH_*``), else it goes on at h from the finer
-run's state, and its own severe events make the next windows; a finer run with a severe event
-in its last tail goes on at the finer step past it. A step finer than the output period is
-sampled at every step and anti-aliased to the output rate (the wheel on its contact spring
-rings near 400 Hz). The steps tried, the changes, the trigger, where the refinement started,
-each window (``clusters``: from, to, what came after, simulated seconds at the finer step) and
-whether the figures converged are recorded in
+``simulation.step_tolerance`` between two steps; the finest run is kept. A refined run restarts
+from the state the run at h stored ``REFINE_LEAD_S`` before its first contact event (flange
+contact, or a wheel below ``EVENT_UNLOADED`` of its static load) and keeps the records before it
+(a failed run is refined from the start); ``REFINE_TAIL_S`` after the last severe event the run at
+h stands again if its state there agrees with the finer run's (``REST_MATCH_*``), else it goes on
+at h from the finer run's state, unless a severe event comes in that tail or after. A step finer
+than the output period is sampled at every step and anti-aliased to the output rate (the wheel
+on its contact spring rings near 400 Hz). The steps tried, the changes, the trigger, where the
+refinement started and whether the figures converged are recorded in
 ``RawResponse.info["step_control"]``. The measurements behind the thresholds are in
 docs/validation.md (Train model).
 """
@@ -39,20 +35,15 @@ _WHEEL_CHANNEL = re.compile(r"^ws(\d+)_(Y|Q)_(L|R)$")
 #: sensitivity: docs/validation.md, Train model).
 STEP_CHECK_MAX_YQ = 0.6
 STEP_CHECK_MIN_Q_RATIO = 0.25
-#: A cluster of severe events is refined from the state stored at least REFINE_LEAD_S before its
+#: A run with a severe event is refined from the state stored at least REFINE_LEAD_S before its
 #: first contact event (flange contact or unloading, see EVENT_FLANGE_N): up to there the wheels
 #: ran on their treads at more than half their static loads, where the step is right; not from
 #: the first severe event, which can come after a flange impact that needed the finer step.
 REFINE_LEAD_S = 0.1
-#: ... and refined until this long after the last severe event of its cluster in the run at h
-#: (its wheel's response has faded), from where the run goes on at h; the finer run goes on
-#: past a severe event of its own in its last REFINE_TAIL_S.
+#: ... and refined until this long after the last severe event of the run at h (its wheel's
+#: response has faded), from where the run goes on at h; unless the finer run has a severe
+#: event in its last REFINE_TAIL_S, or the rest at h has one.
 REFINE_TAIL_S = 0.3
-#: Each cluster of severe events (successive ones more than REFINE_LEAD_S + REFINE_TAIL_S apart
-#: start a new one) is refined on its own window, from REFINE_LEAD_S before the first contact
-#: event (any, not only severe ones) at most this long (s) before the cluster's first severe
-#: event: the flange impact that leads into it (docs/validation.md, Train model).
-REFINE_LOOKBACK_S = 0.3
 #: There, the run at h stands (its records are kept, no rerun) when every wheelset's lateral
 #: displacement, lateral velocity and yaw in its stored state agree with the finer run's within
 #: these (about twice the measured differences, docs/validation.md); otherwise the run at h is
@@ -136,18 +127,19 @@ class StepControl:
             trigger = self.severe(coarse, q_instant)
             converged = not trigger
             if trigger and 0.5 * self.sim.h >= self.sim.min_h * (1.0 - 1e-9):
-                # the first cluster's window: where the refinement starts (module docstring)
-                start = self._state_before(coarse_states, self._window(coarse, -math.inf)[0])
+                t_first = self.event_times(coarse)
+                t_first = t_first[0] if t_first.size else 0.0
+                start = m.snapshot_before(t_first - REFINE_LEAD_S)
         h = self.sim.h
         while not converged and 0.5 * h >= self.sim.min_h * (1.0 - 1e-9):
-            # refine each cluster of severe events from a state stored before its contact
-            # events (the whole run from the start if the run at h failed), see REFINE_LEAD_S
+            # refine the run from the state stored before its first contact event (from the
+            # start if the run at h failed), see REFINE_LEAD_S
             h *= 0.5
             if start is None:
                 resp, err, rec = self.sim._attempt(t_end, h)
                 tries.append(rec)
             else:
-                resp, err, rec = self._refined(coarse, coarse_states, h, t_end, tries)
+                resp, err, rec = self._refined(coarse, coarse_states, start, h, t_end, tries)
             if err:
                 continue
             fig, floor = self.sim.step_figures(resp)
@@ -170,8 +162,6 @@ class StepControl:
                        trigger=trigger, events=runs[-1].get("events", ""),
                        refined_from_s=None if start is None else round(float(start[0]), 6),
                        refined_to_s=runs[-1].get("refined_to_s"), rest=runs[-1].get("rest"),
-                       clusters=runs[-1].get("clusters", []),
-                       fine_s=round(sum(c["fine_s"] for c in runs[-1].get("clusters", [])), 6),
                        verified=len(runs) > 1 and best is not None and np.isfinite(change),
                        converged=bool(converged), tolerance=self.sim.step_tolerance)
         if best is None:
@@ -189,151 +179,52 @@ class StepControl:
             best.reason = "; ".join(filter(None, [best.reason, note]))
         return best
 
-    def _window(self, resp: RawResponse, after: float) -> tuple[float, float]:
-        """The first refinement window after ``after`` of a run (the spliced run so far): the
-        severe events after ``after`` grouped in clusters (successive events more than
-        REFINE_LEAD_S + REFINE_TAIL_S apart start a new one); a cluster's window runs from
-        REFINE_LEAD_S before its first contact event at most REFINE_LOOKBACK_S before its first
-        severe event (not before ``after``) to REFINE_TAIL_S after its last severe event,
-        rounded up to a stored state;
-        windows that would overlap (a finer run's end, with its splice edges, past the next
-        window's start) are one. (t_from, t2); (t_from, inf) without severe events (refine to
-        the end)."""
-        dt = self.sim.model.snapshot_dt
-        sev = self.event_times(resp, severe=True)
-        sev = sev[sev > after]
-        ev = self.event_times(resp)
-        ev = ev[ev > after]
-        if not sev.size:
-            return (float(ev[0]) - REFINE_LEAD_S if ev.size else after), math.inf
-        cuts = np.flatnonzero(np.diff(sev) > REFINE_LEAD_S + REFINE_TAIL_S)
-        firsts, lasts = sev[np.r_[0, cuts + 1]], sev[np.r_[cuts, sev.size - 1]]
-        window = None
-        for t_a, t_b in zip(firsts, lasts, strict=True):
-            prior = ev[(ev < t_a) & (ev >= t_a - REFINE_LOOKBACK_S)]
-            t_from = max(float(prior[0] if prior.size else t_a) - REFINE_LEAD_S, after)
-            t2 = math.ceil((t_b + REFINE_TAIL_S) / dt - 1e-9) * dt
-            if window is None:
-                window = [t_from, t2]
-            elif t_from < self._rejoin(window[1]):
-                window[1] = t2                        # too close: one window
-            else:
-                break
-        return window[0], window[1]
-
-    def _refined(self, coarse: RawResponse, coarse_states: list, h: float, t_end: float,
+    def _refined(self, coarse: RawResponse, coarse_states: list, start, h: float, t_end: float,
                  tries: list):
-        """The run at step h in each refinement window (:meth:`_window`) of the run at the
-        simulator's step, spliced in, one window after the other: a window's finer run starts
-        from the state the run standing there stored at or before the window's start and ends at
-        its t2, where the run at the simulator's step stands again when its stored state agrees
-        with the finer run's (REST_MATCH_*), else a run at the simulator's step goes on from the
-        finer run's state (whose own severe events make the next windows); a finer run with a
-        severe event in its last REFINE_TAIL_S goes on at h to REFINE_TAIL_S after it, and a
-        window that ends less than REFINE_TAIL_S before t_end runs to the end. Returns (the
-        spliced response, error, the record of the first finer run, whose "clusters" lists
-        each window: from_s, to_s, rest (which of the three came after t2), fine_s (simulated
-        seconds at h), and "rest", "refined_to_s" say the last window's)."""
+        """The run at h from ``start`` (a state the run at the simulator's step stored before its
+        first contact event) until t2, REFINE_TAIL_S after the coarse run's last severe event; after
+        t2 the coarse run itself when its stored state at t2 (``coarse_states``) agrees with the
+        finer run's (REST_MATCH_*), else a run at the simulator's step from the finer run's state
+        there; the finer run goes on to the end instead when it has a severe event in its last
+        REFINE_TAIL_S or the rest at that step has one. Returns (the spliced response, error, the
+        record of the finer run, whose "rest" says which of the three came after t2)."""
         m = self.sim.model
-        resp, states, after, fine_state = coarse, coarse_states, -math.inf, None
-        clusters, first = [], None
-
-        def fine(t_stop, state, part="cluster"):
-            # a finer run from state to t_stop, spliced in; its simulated seconds are counted
-            nonlocal resp, first
-            piece, err, rec = self.sim._attempt(t_stop, h, state)
-            if first is None:
-                first = rec
-            else:
-                rec["part"] = part
+        dt = m.snapshot_dt
+        t_sev = self.event_times(coarse, severe=True)
+        t2 = math.ceil((t_sev[-1] + REFINE_TAIL_S) / dt - 1e-9) * dt if t_sev.size else t_end
+        t_fine = math.ceil((t2 + 2.0 * SPLICE_EDGE_S) * self.sim.fs - 1e-6) / self.sim.fs
+        if t_fine >= t_end - REFINE_TAIL_S:           # no rest worth a restart
+            piece, err, rec = self.sim._attempt(t_end, h, start)
             tries.append(rec)
-            clusters[-1]["fine_s"] = round(clusters[-1]["fine_s"] + t_stop - state[0], 6)
-            if not err:
-                resp = self.splice(resp, piece)
-            return piece, err
-
-        while True:
-            t_from, t2 = self._window(resp, after)
-            if not math.isfinite(t2) and after > -math.inf:
-                break                                 # no severe event after the last window
-            if fine_state is not None and t_from <= fine_state[0] + 1e-9:
-                state = fine_state                    # the window starts where the last ended
+            return (None if err else self.splice(coarse, piece)), err, rec
+        piece, err, rec = self.sim._attempt(t_fine, h, start)
+        tries.append(rec)
+        if err:
+            return None, err, rec
+        resp = self.splice(coarse, piece)
+        fine_state = m.snapshot_before(t2)
+        rest = None
+        if not np.any(self.event_times(piece, severe=True) > t2 - REFINE_TAIL_S):
+            rec["refined_to_s"] = round(float(fine_state[0]), 6)
+            if self._states_agree(coarse_states, fine_state):
+                rec["rest"] = "run at h"      # its records after the finer run's stand
+                return resp, "", rec
+            rest, err_r, rec_r = self.sim._attempt(t_end, self.sim.h, fine_state)
+            rec_r["part"] = "rest"
+            tries.append(rec_r)
+            if err_r or np.any(self.event_times(rest, severe=True) > t2):
+                rest = None
+                rec.pop("refined_to_s")
             else:
-                state = self._state_before(states, t_from)
-            clusters.append(dict(from_s=round(float(state[0]), 6), to_s=None, rest="finer step",
-                                 fine_s=0.0))
-            while True:
-                # the finer run over the window; on to REFINE_TAIL_S after a severe event of its
-                # own in its last REFINE_TAIL_S, and through the next window when that starts
-                # before the run at h could stand again (to the end when that is near)
-                t_fine = self._fine_end(t2, t_end)
-                piece, err = fine(t_fine, state)
-                if err:
-                    return None, err, first
-                t2_on = None if t_fine >= t_end else self._goes_on(resp, piece, t2)
-                if t2_on is None:
-                    break
-                state, t2 = m.snapshot_before(t2), t2_on
-            if t_fine >= t_end:
-                break
-            fine_state = m.snapshot_before(t2)
-            after = float(fine_state[0])
-            clusters[-1]["to_s"] = round(after, 6)
-            if self._states_agree(states, fine_state):
-                clusters[-1]["rest"] = "run at h"     # its records after the finer run's stand
-                continue
-            rest, err, rec = self.sim._attempt(t_end, self.sim.h, fine_state)
-            rec["part"] = "rest"
-            tries.append(rec)
-            if err:                                   # the finer step to the end
-                clusters[-1]["to_s"] = None
-                _, err = fine(t_end, fine_state, "rest")
-                if err:
-                    return None, err, first
-                break
-            clusters[-1]["rest"] = "rerun at h"
-            states = m.snapshots
-            resp = self.splice(resp, rest)
-        last = clusters[-1]
-        first.update(clusters=clusters, rest=last["rest"])
-        if last["to_s"] is not None:
-            first["refined_to_s"] = last["to_s"]
-        return resp, "", first
-
-    def _goes_on(self, resp: RawResponse, piece: RawResponse, t2: float) -> float | None:
-        """Where a finer run (``piece``, spliced into ``resp``) that ends its window at t2 must
-        go on to instead, None if it may stop there: REFINE_TAIL_S past its own last severe
-        event when that lies in its last REFINE_TAIL_S, and to the end of the next window when
-        that starts before the run at h could stand again (:meth:`_rejoin`)."""
-        dt = self.sim.model.snapshot_dt
-        late = self.event_times(piece, severe=True)
-        late = late[late > t2 - REFINE_TAIL_S]
-        t_on = math.ceil((late[-1] + REFINE_TAIL_S) / dt - 1e-9) * dt if late.size else t2
-        t_next, t2_next = self._window(resp, t2)
-        merge = math.isfinite(t2_next) and t_next < self._rejoin(t_on)
-        if not (late.size or merge):
-            return None
-        return max(t_on, t2_next if merge else t_on, t2 + dt)
-
-    def _rejoin(self, t2: float) -> float:
-        """The earliest start of a next window after a finer run that ends its window at t2:
-        past its splice edges and one stored state, else the two windows are one."""
-        return t2 + 2.0 * SPLICE_EDGE_S + self.sim.model.snapshot_dt
-
-    def _fine_end(self, t2: float, t_end: float) -> float:
-        """Where a finer run ending its window at t2 stops: past t2 by its two splice edges, on
-        the output grid; t_end when that leaves less than REFINE_TAIL_S (no rest worth a
-        restart)."""
-        fs = self.sim.fs
-        t_fine = math.ceil((t2 + 2.0 * SPLICE_EDGE_S) * fs - 1e-6) / fs
-        return t_end if t_fine >= t_end - REFINE_TAIL_S else t_fine
-
-    @staticmethod
-    def _state_before(states: list, t: float) -> tuple:
-        """The last of ``states`` (stored states of one solve) at or before t, else the first."""
-        times = [s[0] for s in states]
-        j = int(np.searchsorted(times, t + 1e-9, side="right")) - 1
-        return states[max(j, 0)]
+                rec["rest"] = "rerun at h"
+        if rest is None:                              # the finer step to the end
+            rest, err_r, rec_r = self.sim._attempt(t_end, h, fine_state)
+            rec_r["part"] = "rest"
+            tries.append(rec_r)
+            if err_r:
+                return None, err_r, rec
+            rec["rest"] = "finer step"
+        return self.splice(resp, rest), "", rec
 
     def _states_agree(self, states: list, state: tuple) -> bool:
         """Whether the stored state of ``states`` at ``state``'s time has every wheelset's
