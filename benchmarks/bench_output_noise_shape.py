@@ -37,7 +37,7 @@ from trackuq.output_noise import model as on
 from trackuq.seeds import rng as derived_rng
 from trackuq.stats.kde import KDELogLikelihood, silverman_bandwidth
 from trackuq.stats.polynomial_chaos import hermite_basis, multi_indices, sampled_basis
-from trackuq.stats.stiefel import polar_retraction, random_search, tangent_projection
+from trackuq.stats.stiefel import polar_retraction, random_search, riemannian_ascent
 
 
 def lognormal_law(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -52,38 +52,6 @@ def lognormal_law(n: int, rng: np.random.Generator) -> np.ndarray:
 
 LAWS = {"heavy": model_checks.heavy_tailed_law, "lognormal": lognormal_law,
         "skewed": model_checks.skewed_law}
-
-
-def ascent(fg, y, max_iter, rel_tol, monitor):
-    """trackuq.stats.stiefel.riemannian_ascent with ``monitor(y)`` on every accepted iterate."""
-    f, g = fg(y)
-    xi = tangent_projection(y, g)
-    t, prev = 1e-2, None
-    monitor(y)
-    for _ in range(max_iter):
-        if prev is not None:
-            dy, dxi = y - prev[0], xi - prev[1]
-            sy = abs(float((dy * dxi).sum()))
-            if sy > 0:
-                t = min(max(float((dy * dy).sum()) / sy, 1e-6), 10.0)
-        g2 = float((xi * xi).sum())
-        if g2 == 0.0:
-            break
-        while True:
-            y_new = polar_retraction(y + t * xi)
-            f_new, g_new = fg(y_new)
-            if f_new >= f + 1e-4 * t * g2 or t < 1e-10:
-                break
-            t *= 0.3
-        if f_new < f:
-            break
-        prev, gain = (y, xi), (f_new - f) / max(1.0, abs(f))
-        y, f = y_new, f_new
-        xi = tangent_projection(y, g_new)
-        monitor(y)
-        if gain < rel_tol:
-            break
-    return y
 
 
 def fit_fresh(eta, ng, p, s, rng, rounds=1, bandwidth_factor=1.0) -> on.PCEFit:
@@ -106,7 +74,7 @@ def fit_fresh(eta, ng, p, s, rng, rounds=1, bandwidth_factor=1.0) -> on.PCEFit:
 
         if search:
             y, _ = random_search(lik.value, y, rng, s.random_trials, s.local_trials)
-        ascent(lik.value_and_grad, y, iters, s.rel_tol, keep)
+        riemannian_ascent(lik.value_and_grad, y, iters, s.rel_tol, monitor=keep)
         return best[0], basis
 
     y, _ = stage(s.n_samples_search, y, s.max_iter, True)

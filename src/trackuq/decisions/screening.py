@@ -82,14 +82,16 @@ def measure_margins(c_fast: np.ndarray, c_full: np.ndarray, quantile: float = MA
                     factor: float = MARGIN_FACTOR) -> Margin:
     """Margins from paired indicators (n, 9) of the fast and the full model on calibration
     realizations: ``factor`` times the ``quantile`` of ln(full / fast) above 0 (high) and of
-    its negative (low). Diverged or non-positive pairs are left out; fewer than 20 is an error."""
+    its negative (low). Diverged or non-positive pairs are left out; fewer than
+    :data:`MIN_PAIRS` is an error."""
     c_fast, c_full = np.asarray(c_fast, float), np.asarray(c_full, float)
     if c_fast.shape != c_full.shape or c_fast.ndim != 2:
         raise DataError(f"measure_margins: shapes {c_fast.shape} and {c_full.shape}; expected "
                         f"equal (n, {len(INDICATOR_LABELS)})")
     ok = np.all((c_fast > 0) & (c_full > 0) & np.isfinite(c_fast) & np.isfinite(c_full), axis=1)
-    if ok.sum() < 20:
-        raise DataError(f"measure_margins: {int(ok.sum())} usable pairs; expected at least 20")
+    if ok.sum() < MIN_PAIRS:
+        raise DataError(f"measure_margins: {int(ok.sum())} usable pairs; expected at least "
+                        f"{MIN_PAIRS}")
     e = np.log(c_full[ok] / c_fast[ok])
     high = factor * np.maximum(np.quantile(e, quantile, axis=0), 0.0)
     low = factor * np.maximum(np.quantile(-e, quantile, axis=0), 0.0)
@@ -164,7 +166,8 @@ def changed_decisions(screened: dict | None, full: dict) -> list[str]:
 
 
 # ------------------------------------------------------------------------------ the workflow
-#: Fewest calibration pairs a class's margin is measured on (below: the class is not screened).
+#: Fewest calibration pairs a class's margin is measured on (below: the class is not screened;
+#: an estimate: below 20 errors the 0.99 quantile is the sample's largest error).
 MIN_PAIRS = 20
 #: ``sampling.json`` / ``sampling.csv`` reason of an inspection decided on the fast model.
 SCREENED = "screened"

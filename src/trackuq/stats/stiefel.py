@@ -63,13 +63,17 @@ class AscentResult:
 
 
 def riemannian_ascent(fg: Callable, y, max_iter: int, rel_tol: float = 1e-6,
-                      armijo: float = 1e-4, t0: float = 1e-2) -> AscentResult:
+                      armijo: float = 1e-4, t0: float = 1e-2,
+                      monitor: Callable | None = None) -> AscentResult:
     """Maximise f on the manifold: Riemannian gradient (tangent projection), Barzilai-Borwein
     step length, Armijo backtracking along the polar retraction. ``fg(y) -> (f, Euclidean
-    grad)``."""
+    grad)``; ``monitor(y)``, if given, is called on the start and on every accepted iterate
+    (diagnostics that score the iterates on other data)."""
     f, g = fg(y)
     xi = tangent_projection(y, g)
     t = t0
+    if monitor is not None:
+        monitor(y)
     history = [f]
     prev = None
     it = 0
@@ -95,6 +99,8 @@ def riemannian_ascent(fg: Callable, y, max_iter: int, rel_tol: float = 1e-6,
         y, f = y_new, f_new
         xi = tangent_projection(y, g_new)
         history.append(f)
+        if monitor is not None:
+            monitor(y)
         if gain < rel_tol:
             break
     return AscentResult(y, f, it, history)
