@@ -84,6 +84,21 @@ def test_positive_pdf_integrates_to_one_on_positive_axis():
         positive_pdf(samples, np.array([-1.0, 1.0]))
 
 
+@pytest.mark.parametrize("bw_method", ["scott", "silverman"])
+def test_figure_kde_equals_scipy(bw_method):
+    """The figures' 1-D kernel estimate is scipy.stats.gaussian_kde's, written in numpy: the
+    same values on a skewed sample, in blocks (more points than one block holds) or not.
+    Tried break: the bandwidth's std with ddof=0 fails (every point, at n = 3 by a factor)."""
+    from trackuq.stats.kde import pdf_1d
+
+    g = rng(5, "kde-scipy")
+    for n in (3, 400, 5000):
+        samples = np.exp(g.normal(0.0, 0.7, n))
+        x = np.linspace(-1.0, samples.max() * 1.2, 701)
+        ref = stats.gaussian_kde(samples, bw_method=bw_method)(x)
+        np.testing.assert_allclose(pdf_1d(samples, x, bw_method), ref, rtol=1e-10, atol=1e-300)
+
+
 def test_figures_write_pngs(tmp_path):
     from trackuq.report.figures import evolution as fe
 

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import scipy  # its submodules load when first used (scipy's lazy loading)
 
 from trackuq.dynamics.indicators import INDICATOR_LABELS
 from trackuq.errors import DataError
+from trackuq.stats.kde import pdf_1d
 
 YEAR = pd.Timedelta(days=365.25)
 _QUANTILES = (0.05, 0.50, 0.95)
@@ -125,7 +125,7 @@ def positive_pdf(samples, x) -> np.ndarray:
     """Gaussian-kernel density of positive samples, estimated on ln c and mapped back.
 
     f_C(c) = f_lnC(ln c) / c: no probability leaks below zero (a plain kernel on c leaks 3-4 %
-    for these indicators, measured); bandwidth by Scott's rule on ln c (scipy gaussian_kde).
+    for these indicators); bandwidth by Scott's rule on ln c (:func:`trackuq.stats.kde.pdf_1d`).
     ``x`` must be positive; returns the density at x.
     """
     samples = np.asarray(samples, dtype=float)
@@ -137,7 +137,7 @@ def positive_pdf(samples, x) -> np.ndarray:
     logs = np.log(samples)
     if np.ptp(logs) == 0:
         raise DataError("positive_pdf: all samples are equal; no density to estimate")
-    return scipy.stats.gaussian_kde(logs)(np.log(x)) / x
+    return pdf_1d(logs, np.log(x)) / x
 
 
 def mean_and_band(evo: StretchEvolution, band: float = 0.90):

@@ -262,9 +262,20 @@ def logpdf_scipy(samples: np.ndarray, w: np.ndarray, bandwidth: str = "full",
 
 
 def pdf_1d(samples: np.ndarray, x: np.ndarray, bw_method: str = "scott") -> np.ndarray:
-    """1-D Gaussian KDE of ``samples`` on ``x`` (scipy.stats.gaussian_kde), for the figures."""
-    return scipy.stats.gaussian_kde(np.asarray(samples, dtype=np.float64),
-                                    bw_method=bw_method)(x)
+    """1-D Gaussian KDE of ``samples`` on ``x``, for the figures: the estimate of
+    scipy.stats.gaussian_kde (bandwidth = factor x sample std, ddof = 1), written in numpy so
+    that a figure job does not import scipy.stats (about 2 CPU-s per process)."""
+    samples = np.asarray(samples, dtype=np.float64).ravel()
+    x = np.asarray(x, dtype=np.float64)
+    n = samples.size
+    h = float(np.std(samples, ddof=1)) * bandwidth_factor(n, 1, bw_method)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    step = max(1, 2_000_000 // max(n, 1))   # bounds the (points x samples) block in memory
+    for k in range(0, flat.size, step):
+        z = (flat[k:k + step, None] - samples[None, :]) / h
+        out[k:k + step] = np.exp(-0.5 * z * z).sum(axis=1)
+    return (out / (n * h * math.sqrt(2.0 * math.pi))).reshape(x.shape)
 
 
 # ------------------------------------------------------------------ 1-D estimates

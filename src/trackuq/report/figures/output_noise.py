@@ -19,7 +19,7 @@ import scipy.stats  # noqa: E402
 
 from trackuq.dynamics.indicators import N_INDICATORS  # noqa: E402
 from trackuq.report.figures import save_figure  # noqa: E402
-from trackuq.stats.kde import binned_kde_1d, silverman_bandwidth_1d  # noqa: E402
+from trackuq.stats.kde import binned_kde_1d, pdf_1d, silverman_bandwidth_1d  # noqa: E402
 
 EXP_COLOUR, SIM_COLOUR, MOD_COLOUR = "#000000", "#d7301f", "#2b5cab"
 #: Kernel estimates of the joint PDF use at most this many realizations (cost ~ n x grid).
@@ -121,12 +121,13 @@ def plot_eta_marginals(eta_exp, eta_model, path, title: str = "") -> None:
     for j, ax in enumerate(axes.ravel()):
         x = eta_exp[:, j]
         grid = np.linspace(min(x.min(), -4) - 1, max(x.max(), 4) + 1, 600)
-        p_exp = scipy.stats.gaussian_kde(x, bw_method="silverman")(grid)
+        p_exp = pdf_1d(x, grid, "silverman")
         p_mod = binned_kde_1d(eta_model[:, j], grid, silverman_bandwidth_1d(eta_model[:, j]))
         ax.semilogy(grid, p_exp, color=EXP_COLOUR, lw=1.4, label=r"$\eta^{exp}$ (data)")
         ax.semilogy(grid, p_mod, color=MOD_COLOUR, lw=1.2, ls="--", label="PCE")
         ax.axhline(1.0 / nu, color="0.5", lw=0.8, ls=":", label=r"$1/\nu$")
         ax.set_ylim(1e-4, 1.5)
+        ax.minorticks_off()  # a log axis's minor ticks cost more to lay out than the curves
         ax.set_title(rf"$\eta_{{{j + 1}}}$", fontsize=9)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(title or r"Marginal PDFs of $\eta^{exp}$ and of the fitted PCE", fontsize=10)

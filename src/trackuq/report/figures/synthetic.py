@@ -8,6 +8,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 
 from trackuq import CHANNELS, CURVATURE_CLASSES  # noqa: E402
 from trackuq.data import spectra
@@ -94,6 +95,7 @@ def plot_psd_comparison(series: dict, step_m: float, path, level: str = "low",
         ax.set_title(f"{ch}" + (" (rail height difference, 2b = 1.5 m)" if ch == "cant" else ""),
                      fontsize=10)
         ax.set_ylim(1e-11, 1e-2)
+        ax.yaxis.set_minor_locator(NullLocator())  # nine decades of minor ticks: costly, unread
         ax.grid(True, which="major", lw=0.3)
         if k % 2 == 0:
             ax.set_ylabel("PSD (m$^2$/(rad/m))")
