@@ -185,6 +185,7 @@ def workflow_screening_outcomes(factors, method: str = "one_sided", n_cells: int
     return out
 
 
+@pytest.mark.slow  # 14-23 s: 200 generated inspections through the sampler
 def test_workflow_screening_never_changes_the_sampler_decision():
     """The workflow's screening (the sampler's looks, the tail model and the "any" label, the
     default one-sided interval) on 200 generated stretch-inspections of up to 90
