@@ -246,6 +246,14 @@ def test_heldout_residual_leaves_whole_stretches_out():
     assert gh.n_eta_rule == "heldout"
     e = gh.heldout_energy
     assert np.all(np.diff(e) >= -1e-12) and e[gh.n_eta - 1] >= 0.99 * e[-1] > e[gh.n_eta - 2]
+    # its held-out residuals (the folds refitted for that N) equal the direct computation too
+    assert gh.n_eta != gm.n_eta
+    sub = build_global_model(np.asarray(rec)[~fold], 1.0, per_channel_scaling="rms",
+                             max_modes=gh.n_eta)
+    for i in (0, 7):
+        _, r = project(sub, held[i])
+        np.testing.assert_allclose(gh.record_residual_heldout[np.flatnonzero(fold)[i]], r,
+                                   rtol=1e-8)
     with pytest.raises(DataError, match="heldout_folds >= 2"):
         build_global_model(rec, 0.99, n_eta_rule="heldout")
 

@@ -102,8 +102,9 @@ rule build_global_model:
         f"{BENCH}/build_global_model.tsv"
     conda:
         CONDA_ENV
+    # peak 0.52 GB on the embedded 200-stretch line (2,600 records; docs/validation.md)
     resources:
-        mem_mb=6000,
+        mem_mb=2000,
         runtime=20,
     params:
         settings=config["global_model"],

@@ -436,58 +436,128 @@ def stretch_folds(groups, n_folds: int) -> np.ndarray:
 
 
 def heldout_pca(X: np.ndarray, groups, n_folds: int, per_channel_scaling: str,
-                n_max: int | None = None):
+                n_max: int | None = None, n_residual: int | None = None):
     """Leave-stretches-out PCA: for each fold, the model built without it (its own mean,
     scaling and modes) projects the records left out.
 
     Returns ``fold`` (n_rec,), ``energy`` (n_max,) the held-out captured energy fraction
     1 - sum ||x - P_N x||^2 / sum ||x||^2 (scaled units, against N = 1..n_max) and a function
     ``residuals(n)`` -> (per channel over the database (4,), per record (n_rec, 4)) of the model
-    with n modes, both relative and in mm like :attr:`GlobalModel.residual`."""
+    with n modes, both relative and in mm like :attr:`GlobalModel.residual`.
+
+    One fold's model is held in memory at a time (a fold's centred records and eigenvectors
+    are as large as the database): the residuals of ``n_residual`` modes, when given, are
+    computed in the same pass; those of another n refit the folds."""
     n_rec, _, n_pts = X.shape
     fold = stretch_folds(groups, n_folds)
     if len(set(fold)) < 2:
         raise DataError(f"held-out PCA: {len(set(groups))} stretch(es) cannot make "
                         f"{n_folds} folds (setting heldout_folds)")
-    parts = []
-    for f in range(n_folds):
-        test = np.flatnonzero(fold == f)
-        train = np.flatnonzero(fold != f)
-        if test.size == 0:
-            continue
-        Xc, mean, scale = _prepare(X[train], per_channel_scaling)
-        pca = _PCA.of(Xc)
-        Y = (X[test].reshape(test.size, -1) - mean) / scale
-        parts.append((test, pca, Y, scale))
-    top = min(p[1].rank for p in parts)
-    n_max = top if n_max is None else min(int(n_max), top)
-    lost = np.zeros(n_max)
-    total = 0.0
-    for _test, pca, Y, _ in parts:
-        c = pca.coefficients(Y, n_max)
-        y2 = float(np.einsum("ij,ij->", Y, Y))
-        total += y2
-        lost += y2 - np.cumsum(np.einsum("ij,ij->j", c, c))
-    energy = 1.0 - lost / total
 
-    def residuals(n: int):
-        per_record = np.zeros((n_rec, 4))
-        num, den = np.zeros(4), np.zeros(4)
-        for test, pca, Y, scale in parts:
-            U = pca.modes(n)
-            diff = (Y - (Y @ U) @ U.T) * scale
-            ymm = Y * scale
-            for k in range(4):
-                sl = slice(k * n_pts, (k + 1) * n_pts)
-                dk = np.sum(diff[:, sl] ** 2, axis=1)
-                yk = np.sum(ymm[:, sl] ** 2, axis=1)
-                per_record[test, k] = np.sqrt(np.divide(dk, yk, out=np.zeros_like(dk),
-                                                        where=yk > 0))
-                num[k] += dk.sum()
-                den[k] += yk.sum()
+    def fold_models():
+        for f in range(n_folds):
+            test = np.flatnonzero(fold == f)
+            if test.size == 0:
+                continue
+            Xc, mean, scale = _prepare(X[np.flatnonzero(fold != f)], per_channel_scaling)
+            Y = (X[test].reshape(test.size, -1) - mean) / scale
+            pca = _PCA.of(Xc)
+            del Xc
+            yield test, pca, Y, scale
+            del pca, Y  # before the next fold is made
+
+    def fold_residuals(test, pca, Y, scale, n, acc):
+        """Add the fold's squared residuals and norms (mm) to ``acc``: per record (n_rec, 4)
+        and summed over the database (4,), fold after fold."""
+        per_record, num, den = acc
+        U = pca.modes(n)
+        diff = (Y - (Y @ U) @ U.T) * scale
+        ymm = Y * scale
+        for k in range(4):
+            sl = slice(k * n_pts, (k + 1) * n_pts)
+            dk = np.sum(diff[:, sl] ** 2, axis=1)
+            yk = np.sum(ymm[:, sl] ** 2, axis=1)
+            per_record[test, k] = np.sqrt(np.divide(dk, yk, out=np.zeros_like(dk),
+                                                    where=yk > 0))
+            num[k] += dk.sum()
+            den[k] += yk.sum()
+
+    def new_acc():
+        return np.zeros((n_rec, 4)), np.zeros(4), np.zeros(4)
+
+    def combine(acc):
+        per_record, num, den = acc
         return np.sqrt(np.divide(num, den, out=np.zeros(4), where=den > 0)), per_record
 
+    coefs, norms, ranks = [], [], []
+    acc0 = new_acc()
+    for test, pca, Y, scale in fold_models():
+        ranks.append(pca.rank)
+        coefs.append(pca.coefficients(Y, pca.rank if n_max is None else min(n_max, pca.rank)))
+        norms.append(float(np.einsum("ij,ij->", Y, Y)))
+        if n_residual is not None:
+            fold_residuals(test, pca, Y, scale, n_residual, acc0)
+        del pca, Y
+    top = min(ranks)
+    n_max = top if n_max is None else min(int(n_max), top)
+    lost = np.zeros(n_max)
+    for c, y2 in zip(coefs, norms):
+        lost += y2 - np.cumsum(np.einsum("ij,ij->j", c[:, :n_max], c[:, :n_max]))
+    energy = 1.0 - lost / sum(norms)
+    del coefs
+
+    def residuals(n: int):
+        if n == n_residual:
+            return combine(acc0)
+        acc = new_acc()
+        for test, pca, Y, scale in fold_models():
+            fold_residuals(test, pca, Y, scale, n, acc)
+        return combine(acc)
+
     return fold, energy, residuals
+
+
+def _checked_records(records, energy_fraction: float, per_channel_scaling: str,
+                     n_eta_rule: str, heldout_folds: int) -> np.ndarray:
+    """The records as float64 (n_records, 4, n_points), the settings checked."""
+    X = np.asarray(records, dtype=np.float64)
+    if X.ndim != 3 or X.shape[1] != 4:
+        raise DataError(f"records: expected shape (n_records, 4, n_points), got {X.shape}")
+    if X.shape[0] < 3:
+        raise DataError(f"records: need at least 3 records for a PCA, got {X.shape[0]}")
+    if not np.all(np.isfinite(X)):
+        bad = np.argwhere(~np.isfinite(X))[0]
+        raise DataError(f"records: non-finite value at record {bad[0]}, channel "
+                        f"{CHANNELS[bad[1]]}, point {bad[2]}")
+    if not 0.0 < energy_fraction <= 1.0:
+        raise ValueError(f"energy_fraction must be in (0, 1], got {energy_fraction}")
+    if per_channel_scaling not in SCALINGS:
+        raise ValueError(f"per_channel_scaling must be one of {SCALINGS}, got "
+                         f"{per_channel_scaling!r}")
+    if n_eta_rule not in N_ETA_RULES:
+        raise ValueError(f"n_eta_rule must be one of {N_ETA_RULES}, got {n_eta_rule!r}")
+    if n_eta_rule == "heldout" and heldout_folds < 2:
+        raise DataError("global_model: n_eta_rule heldout needs heldout_folds >= 2")
+    return X
+
+
+def _in_sample(Xc: np.ndarray, pca: _PCA, n_eta: int, scale: np.ndarray, n_pts: int):
+    """The model of n_eta modes on its own database: U, lambda, eta_db (Eq 15 applied to the
+    database), the relative residual per channel and E{||X^k||} (Eq 12), in mm."""
+    lam, U = pca.w[:n_eta].copy(), pca.modes(n_eta)
+    eta_db = (Xc @ U) / np.sqrt(lam)[None, :]
+    resid = np.empty(4)
+    norm_mean = np.empty(4)
+    Qs = U * np.sqrt(lam)[None, :]
+    for k in range(4):
+        sl = slice(k * n_pts, (k + 1) * n_pts)
+        recon = eta_db @ Qs[sl].T  # (n_rec, n_pts) scaled units
+        sk = scale[sl][None, :]
+        diff = (Xc[:, sl] - recon) * sk
+        den = float(np.sum((Xc[:, sl] * sk) ** 2))
+        resid[k] = np.sqrt(float(np.sum(diff**2)) / den) if den > 0 else 0.0
+        norm_mean[k] = float(np.mean(np.linalg.norm(recon * sk, axis=1)))
+    return U, lam, eta_db, resid, norm_mean
 
 
 def build_global_model(
@@ -521,59 +591,36 @@ def build_global_model(
         step_m = getattr(records, "step_m", None) or 1.0
     stretch_ids = getattr(records, "stretch_ids", None)
     taus = getattr(records, "taus", None)
-    X = np.asarray(records, dtype=np.float64)
-    if X.ndim != 3 or X.shape[1] != 4:
-        raise DataError(f"records: expected shape (n_records, 4, n_points), got {X.shape}")
+    X = _checked_records(records, energy_fraction, per_channel_scaling, n_eta_rule,
+                         heldout_folds)
     n_rec, _, n_pts = X.shape
-    if n_rec < 3:
-        raise DataError(f"records: need at least 3 records for a PCA, got {n_rec}")
-    if not np.all(np.isfinite(X)):
-        bad = np.argwhere(~np.isfinite(X))[0]
-        raise DataError(f"records: non-finite value at record {bad[0]}, channel "
-                        f"{CHANNELS[bad[1]]}, point {bad[2]}")
-    if not 0.0 < energy_fraction <= 1.0:
-        raise ValueError(f"energy_fraction must be in (0, 1], got {energy_fraction}")
-    if per_channel_scaling not in SCALINGS:
-        raise ValueError(f"per_channel_scaling must be one of {SCALINGS}, got "
-                         f"{per_channel_scaling!r}")
-    if n_eta_rule not in N_ETA_RULES:
-        raise ValueError(f"n_eta_rule must be one of {N_ETA_RULES}, got {n_eta_rule!r}")
-    if n_eta_rule == "heldout" and heldout_folds < 2:
-        raise DataError("global_model: n_eta_rule heldout needs heldout_folds >= 2")
-
     Xc, mean, scale = _prepare(X, per_channel_scaling)
     pca = _PCA.of(Xc)
     if pca.rank == 0:
         raise DataError("records: all records are identical; the covariance is zero")
-    n_eta = n_modes_for_energy(pca.w[:pca.rank], pca.total, energy_fraction)
-    heldout = None
+
+    def capped(n: int) -> int:
+        return min(n if max_modes is None else min(n, int(max_modes)), pca.rank)
+
+    # the modes and the in-sample part first where N_eta allows it, so that the database's
+    # centred copy and full eigenvectors are freed before the held-out folds (each as large)
+    heldout, fit = None, None
+    total = float(np.einsum("ij,ij->", Xc, Xc)) / (n_rec - 1)
+    if n_eta_rule == "energy":
+        n_eta = capped(n_modes_for_energy(pca.w[:pca.rank], pca.total, energy_fraction))
+        fit = _in_sample(Xc, pca, n_eta, scale, n_pts)
+        del pca, Xc
     if heldout_folds >= 2:
         groups = stretch_ids if stretch_ids is not None else list(range(n_rec))
-        heldout = heldout_pca(X, groups, heldout_folds, per_channel_scaling)
-        if n_eta_rule == "heldout":
-            energy = heldout[1]
-            n_eta = int(np.searchsorted(energy, energy_fraction * energy[-1] * (1 - 1e-12))) + 1
-    if max_modes is not None:
-        n_eta = min(n_eta, int(max_modes))
-    n_eta = min(n_eta, pca.rank)
-    lam = pca.w[:n_eta].copy()
-    U = pca.modes(n_eta)
-    del pca
-
-    eta_db = (Xc @ U) / np.sqrt(lam)[None, :]  # Eq 15 applied to the database
-    # per-channel residual and E{||X^k||}, in mm (undo scaling)
-    resid = np.empty(4)
-    norm_mean = np.empty(4)
-    Qs = U * np.sqrt(lam)[None, :]
-    for k in range(4):
-        sl = slice(k * n_pts, (k + 1) * n_pts)
-        recon = eta_db @ Qs[sl].T  # (n_rec, n_pts) scaled units
-        sk = scale[sl][None, :]
-        diff = (Xc[:, sl] - recon) * sk
-        den = float(np.sum((Xc[:, sl] * sk) ** 2))
-        resid[k] = np.sqrt(float(np.sum(diff**2)) / den) if den > 0 else 0.0
-        norm_mean[k] = float(np.mean(np.linalg.norm(recon * sk, axis=1)))
-    total = float(np.einsum("ij,ij->", Xc, Xc)) / (n_rec - 1)
+        heldout = heldout_pca(X, groups, heldout_folds, per_channel_scaling,
+                              n_residual=n_eta if fit is not None else None)
+    if fit is None:  # n_eta_rule "heldout": from the held-out energy curve
+        energy = heldout[1]
+        n_eta = capped(int(np.searchsorted(energy, energy_fraction * energy[-1]
+                                           * (1 - 1e-12))) + 1)
+        fit = _in_sample(Xc, pca, n_eta, scale, n_pts)
+        del pca, Xc
+    U, lam, eta_db, resid, norm_mean = fit
     gm = GlobalModel(
         mean=mean, U=U, lam=lam, eta_db=eta_db, norm_mean=norm_mean, residual=resid,
         n_points=int(n_pts), step_m=float(step_m), energy_fraction=float(energy_fraction),
