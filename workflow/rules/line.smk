@@ -102,7 +102,7 @@ rule build_global_model:
         f"{BENCH}/build_global_model.tsv"
     conda:
         CONDA_ENV
-    # peak 0.52 GB on the embedded 200-stretch line (2,600 records; docs/validation.md)
+    # peak 0.46 GB on the embedded 200-stretch line (2,600 records; docs/validation.md)
     resources:
         mem_mb=2000,
         runtime=20,

@@ -364,12 +364,17 @@ def n_modes_for_energy(eigvals: np.ndarray, total: float, energy_fraction: float
     return min(n, int(eigvals.size))
 
 
-def _prepare(X: np.ndarray, per_channel_scaling: str):
-    """Centred (and scaled) (n_rec, 4 n_pts) matrix, its mean and per-entry scale."""
+def _prepare(X: np.ndarray, per_channel_scaling: str, in_place: bool = False):
+    """Centred (and scaled) (n_rec, 4 n_pts) matrix, its mean and per-entry scale;
+    ``in_place``: X is a copy of the caller's own, centred where it lies."""
     n_rec, _, n_pts = X.shape
     X = X.reshape(n_rec, 4 * n_pts)  # channel-major, Eq 4 (a view: no copy)
     mean = X.mean(axis=0)
-    Xc = X - mean
+    if in_place:
+        X -= mean
+        Xc = X
+    else:
+        Xc = X - mean
     if per_channel_scaling == "rms":
         rms = np.sqrt((Xc.reshape(n_rec, 4, n_pts) ** 2).mean(axis=(0, 2)))
         if np.any(rms <= 0):
@@ -403,7 +408,9 @@ class _PCA:
         gram = n_rec <= dim
         M = Xc @ Xc.T if gram else Xc.T @ Xc
         M /= dof
-        w, V = scipy.linalg.eigh(M, overwrite_a=True, check_finite=False)
+        # M is exactly symmetric (BLAS syrk): its transpose, the same matrix in Fortran order,
+        # is overwritten by LAPACK in place instead of copied (the Gram of a line is 54 MB)
+        w, V = scipy.linalg.eigh(M.T, overwrite_a=True, check_finite=False)
         w, V = w[::-1], V[:, ::-1]
         # numerical rank: centring removes one dimension, round-off gives tiny/negative values
         rank = int(np.sum(w > w[0] * 1e-12)) if w[0] > 0 else 0
@@ -459,7 +466,8 @@ def heldout_pca(X: np.ndarray, groups, n_folds: int, per_channel_scaling: str,
             test = np.flatnonzero(fold == f)
             if test.size == 0:
                 continue
-            Xc, mean, scale = _prepare(X[np.flatnonzero(fold != f)], per_channel_scaling)
+            Xc, mean, scale = _prepare(X[np.flatnonzero(fold != f)], per_channel_scaling,
+                                       in_place=True)  # the indexing made a copy
             Y = (X[test].reshape(test.size, -1) - mean) / scale
             pca = _PCA.of(Xc)
             del Xc
