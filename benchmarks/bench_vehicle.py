@@ -17,7 +17,7 @@ run: the simulated seconds at the finer steps) and, for
 the first consist, where the time goes on German high-interference track and the synthetic
 stretch (cProfile of one run, which inflates the Python parts somewhat): Exudyn's C++
 integrator (bodies, suspensions, Newton, factorisation), the numba contact kernel called by the
-force user function, the contact Jacobian, the Python glue of the user functions, output
+force user function (with the bumpstops, one compiled call), the contact Jacobian, the Python glue of the user functions, output
 sampling after each step, the step control's rerun, resampling and figures after the solve, and
 the shared lead-in on perfect track (once per model build). ``--contractivity`` overrides the
 vehicle file's newton_contractivity (0.5 = Exudyn's default, the setting before it was measured).
@@ -114,8 +114,11 @@ def breakdown(label, sim, irr) -> None:
         return sum(v[1] for k, v in st.items() if k[2] == name)
 
     solve = get("SolveSystem", 3) or get("SolveDynamic", 3)
+    # the force user function calls the contact kernel (and the bumpstops) in one compiled call;
+    # contact_forces alone is also called by the output sampling when it evaluates
+    merged = get("contact_and_bumpstop_forces", 2)
     k_all, k_calls = get("contact_forces", 2), max(calls("contact_forces"), 1)
-    kern = k_all * calls("force_uf") / k_calls
+    kern = merged + (0.0 if merged else k_all * calls("force_uf") / k_calls)
     glue = get("force_uf", 3) - kern
     jac = get("contact_jacobian", 2)
     glue += get("jacobian_uf", 3) - jac

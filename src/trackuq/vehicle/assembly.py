@@ -6,6 +6,7 @@ from __future__ import annotations
 import exudyn as exu
 import numpy as np
 from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2, SensorNode
+from numba import njit
 
 from . import contact as _contact
 from .consist import G
@@ -42,6 +43,19 @@ def _no_jacobian(n: int):
         return mc
 
     return jacobian_uf
+
+
+@njit(cache=True)
+def contact_and_bumpstop_forces(q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel,
+                                normal, geo, offset, disp, n_c):
+    """The force user function's work in one compiled call (each call from Python costs about
+    half a microsecond per argument): the contacts into gen[:n_c] (q's first n_c coordinates,
+    :func:`trackuq.vehicle.contact.contact_forces`), the bumpstops of the bodies after them into
+    gen[n_c:] (:func:`trackuq.vehicle.suspension.bumpstop_forces`)."""
+    _contact.contact_forces(q, qt, refx, refz, rails, prm, dv0, tab, kappa, ext, gen, wheel,
+                            normal)
+    bumpstop_forces(q[n_c:], geo, offset, gen[n_c:], disp)
+    return gen
 
 
 class ModelAssembly:
@@ -322,7 +336,6 @@ class ModelAssembly:
         self.kappa = np.zeros(nW)
         self.ext = np.zeros((nW, 6))
         self.gen = np.zeros(n_all)
-        gen_b = self.gen[n_c:]
         self.wheel = np.zeros((nW, 2, 3))
         nZ = self.tab.shape[0]
         self.normal = np.zeros((nW, 2, nZ))
@@ -341,18 +354,22 @@ class ModelAssembly:
         jac_out = np.zeros((n_jc + (144 * self.bump_geo.shape[0] if bump else 0), 3))
         jac_b = jac_out[n_jc:]
         jac = _contact.contact_jacobian
+        gen = self.gen
         if bump:
             geo, off, disp = self.bump_geo, self.bump_offset, self._bump_disp
+            both, both_args = contact_and_bumpstop_forces, (*args, geo, off, disp, n_c)
 
-        def force_uf(mbs, t, itemNumber, q, q_t):
-            # Exudyn passes lists; np.fromiter converts them in half the time of np.asarray,
-            # and a list goes back faster than an array
-            counter[0] += 1
-            qa = np.fromiter(q, float, n_all)
-            kern(qa, np.fromiter(q_t, float, n_c), *args)
-            if bump:
-                bumpstop_forces(qa[n_c:], geo, off, gen_b, disp)
-            return self.gen.tolist()
+            def force_uf(mbs, t, itemNumber, q, q_t):
+                # Exudyn passes lists; np.fromiter converts them in half the time of np.asarray,
+                # and a list goes back faster than an array
+                counter[0] += 1
+                both(np.fromiter(q, float, n_all), np.fromiter(q_t, float, n_c), *both_args)
+                return gen.tolist()
+        else:
+            def force_uf(mbs, t, itemNumber, q, q_t):
+                counter[0] += 1
+                kern(np.fromiter(q, float, n_all), np.fromiter(q_t, float, n_c), *args)
+                return gen.tolist()
 
         def jacobian_uf(mbs, t, itemNumber, q, q_t, f_q, f_qt):
             # block-diagonal per wheelset (see contact_jacobian); Exudyn's own numerical
