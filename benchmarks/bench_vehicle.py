@@ -9,9 +9,9 @@ against the flexible one, and the spin models against the nominal spin (kernel o
                                        [--no-breakdown] [--contractivity 0.5] [--repeat 3]
 
 CPU time is time.process_time() of this process; wall times depend on the machine's load. On a
-shared host the CPU time of the same run varies too (measured: 2.1 to 4.7 CPU-s for one run
-within minutes, a right-hand side 43 to 67 us), so each run is repeated (``--repeat``, default
-3; the runs are deterministic) and the least CPU time is reported, with the largest over it.
+shared host the CPU time of the same run varies too (docs/validation.md, "Train cost on
+high-interference track"), so each run is repeated (``--repeat``, default 3; the runs are
+deterministic) and the least CPU time is reported, with the largest over it.
 Each case also prints the solver's work (Newton right-hand sides and Jacobians per step; a refined
 run: the simulated seconds at the finer steps) and, for
 the first consist, where the time goes on German high-interference track and the synthetic

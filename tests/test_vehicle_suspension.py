@@ -163,3 +163,28 @@ def test_sampled_wheel_forces_are_those_of_the_accepted_state():
         out[last] = sim.model.wheel_forces()[1], sim.model.zone_normal_forces()
     assert np.array_equal(out[True][0], out[False][0])
     assert np.array_equal(out[True][1], out[False][1])
+
+
+def test_contacts_and_bumpstops_in_one_call_equal_the_two_kernels():
+    """The force user function's single compiled call (contacts, then the bumpstops of the
+    bodies after the contact coordinates) gives bitwise the generalized forces of the contact
+    kernel and the bumpstop kernel called one after the other, at a state with wheels in
+    contact and bumpstops engaged. Broken once (the bumpstops read from n_c - 6): it failed."""
+    from trackuq.vehicle import TrackDesign, TrainSimulator, load_vehicle
+    from trackuq.vehicle import contact
+    from trackuq.vehicle.assembly import contact_and_bumpstop_forces
+    m = TrainSimulator(load_vehicle("config/vehicles/tgv_4car.yaml"),
+                       TrackDesign("tangent", 60.0)).model
+    n_c, args = m.n_contact_q, m.kernel_args
+    n_all = args[8].size
+    rng = np.random.default_rng(3)
+    q = 1e-4 * rng.standard_normal(n_all)
+    qt = 1e-3 * rng.standard_normal(n_c)
+    q[n_c + 1::6] = 0.1 * np.sign(rng.standard_normal((n_all - n_c) // 6))   # bodies 0.1 m over
+    one = contact_and_bumpstop_forces(q, qt, *args, m.bump_geo, m.bump_offset, m._bump_disp,
+                                      n_c).copy()
+    two = np.zeros(n_all)
+    two[:n_c] = contact.contact_forces(q, qt, *args)[:n_c]
+    bumpstop_forces(q[n_c:], m.bump_geo, m.bump_offset, two[n_c:], np.zeros_like(m._bump_disp))
+    assert np.any(one[n_c:] != 0.0) and np.any(one[:n_c] != 0.0)
+    assert np.array_equal(one, two)
