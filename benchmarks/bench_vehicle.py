@@ -17,9 +17,10 @@ run: the simulated seconds at the finer steps) and, for
 the first consist, where the time goes on German high-interference track and the synthetic
 stretch (cProfile of one run, which inflates the Python parts somewhat): Exudyn's C++
 integrator (bodies, suspensions, Newton, factorisation), the numba contact kernel called by the
-force user function (with the bumpstops, one compiled call), the contact Jacobian, the Python glue of the user functions, output
-sampling after each step, the step control's rerun, resampling and figures after the solve, and
-the shared lead-in on perfect track (once per model build). ``--contractivity`` overrides the
+force user function (with the bumpstops, one compiled call), the contact Jacobian, the Python
+glue of the user functions, output sampling after each step, the step control's rerun,
+resampling and figures after the solve, and the shared lead-in on perfect track (once per model
+build). ``--contractivity`` overrides the
 vehicle file's newton_contractivity (0.5 = Exudyn's default, the setting before it was measured).
 """
 
