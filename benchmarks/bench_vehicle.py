@@ -9,17 +9,18 @@ against the flexible one, and the spin models against the nominal spin (kernel o
                                        [--no-breakdown] [--contractivity 0.5] [--repeat 3]
 
 CPU time is time.process_time() of this process; wall times depend on the machine's load. On a
-shared host the CPU time of the same run varies too (measured: 2.1 to 4.7 CPU-s for one run
-within minutes, a right-hand side 43 to 67 us), so each run is repeated (``--repeat``, default
-3; the runs are deterministic) and the least CPU time is reported, with the largest over it.
+shared host the CPU time of the same run varies too (docs/validation.md, "Train cost on
+high-interference track"), so each run is repeated (``--repeat``, default 3; the runs are
+deterministic) and the least CPU time is reported, with the largest over it.
 Each case also prints the solver's work (Newton right-hand sides and Jacobians per step; a refined
 run: the simulated seconds at the finer steps) and, for
 the first consist, where the time goes on German high-interference track and the synthetic
 stretch (cProfile of one run, which inflates the Python parts somewhat): Exudyn's C++
 integrator (bodies, suspensions, Newton, factorisation), the numba contact kernel called by the
-force user function, the contact Jacobian, the Python glue of the user functions, output
-sampling after each step, the step control's rerun, resampling and figures after the solve, and
-the shared lead-in on perfect track (once per model build). ``--contractivity`` overrides the
+force user function (with the bumpstops, one compiled call), the contact Jacobian, the Python
+glue of the user functions, output sampling after each step, the step control's rerun,
+resampling and figures after the solve, and the shared lead-in on perfect track (once per model
+build). ``--contractivity`` overrides the
 vehicle file's newton_contractivity (0.5 = Exudyn's default, the setting before it was measured).
 """
 
@@ -114,8 +115,11 @@ def breakdown(label, sim, irr) -> None:
         return sum(v[1] for k, v in st.items() if k[2] == name)
 
     solve = get("SolveSystem", 3) or get("SolveDynamic", 3)
+    # the force user function calls the contact kernel (and the bumpstops) in one compiled call;
+    # contact_forces alone is also called by the output sampling when it evaluates
+    merged = get("contact_and_bumpstop_forces", 2)
     k_all, k_calls = get("contact_forces", 2), max(calls("contact_forces"), 1)
-    kern = k_all * calls("force_uf") / k_calls
+    kern = merged + (0.0 if merged else k_all * calls("force_uf") / k_calls)
     glue = get("force_uf", 3) - kern
     jac = get("contact_jacobian", 2)
     glue += get("jacobian_uf", 3) - jac
