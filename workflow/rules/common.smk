@@ -60,9 +60,11 @@ DATA_CHECK = f"{RESULTS}/data_check.json"
 DATABASE = f"{RESULTS}/global_model/database.h5"
 #: the software of every job (`snakemake --use-conda`), relative to the rule files
 CONDA_ENV = "../envs/trackuq.yaml"
-# the figures of the inputs wait for the jobs the answer waits on (Snakemake runs the ready
-# job of highest priority first, then the one with the largest inputs: a figure of the whole line)
-INPUT_FIGURE_PRIORITY = -1
+# jobs off the chain to the answer (the figures of the inputs; the thresholds, needed only once
+# the train has run) wait for the jobs of that chain: Snakemake runs the ready job of highest
+# priority first, then the one with the largest inputs. The train's characterisation keeps the
+# default: at full size it takes minutes, and started last it would end the run alone.
+SIDE_JOB_PRIORITY = -1
 
 
 def _same_data_set():

@@ -144,7 +144,7 @@ rule plot_tau0_figures:
         ),
     log:
         f"{LOGS}/plot_tau0_figures/{{stretch}}.log",
-    priority: INPUT_FIGURE_PRIORITY
+    priority: SIDE_JOB_PRIORITY
     conda:
         CONDA_ENV
     resources:

@@ -9,6 +9,7 @@ rule derive_thresholds:
         f"{RESULTS}/thresholds.csv",
     log:
         f"{LOGS}/derive_thresholds.log",
+    priority: SIDE_JOB_PRIORITY
     conda:
         CONDA_ENV
     resources:
