@@ -264,7 +264,8 @@ def logpdf_scipy(samples: np.ndarray, w: np.ndarray, bandwidth: str = "full",
 def pdf_1d(samples: np.ndarray, x: np.ndarray, bw_method: str = "scott") -> np.ndarray:
     """1-D Gaussian KDE of ``samples`` on ``x``, for the figures: the estimate of
     scipy.stats.gaussian_kde (bandwidth = factor x sample std, ddof = 1), written in numpy so
-    that a figure job does not import scipy.stats (about 2 CPU-s per process)."""
+    that a figure job does not import scipy.stats (docs/validation.md, "Job start and the tiny
+    run, evening")."""
     samples = np.asarray(samples, dtype=np.float64).ravel()
     x = np.asarray(x, dtype=np.float64)
     n = samples.size

@@ -409,7 +409,8 @@ class _PCA:
         M = Xc @ Xc.T if gram else Xc.T @ Xc
         M /= dof
         # M is exactly symmetric (BLAS syrk): its transpose, the same matrix in Fortran order,
-        # is overwritten by LAPACK in place instead of copied (the Gram of a line is 54 MB)
+        # is overwritten by LAPACK in place instead of copied (docs/validation.md, "Global
+        # model memory")
         w, V = scipy.linalg.eigh(M.T, overwrite_a=True, check_finite=False)
         w, V = w[::-1], V[:, ::-1]
         # numerical rank: centring removes one dimension, round-off gives tiny/negative values
