@@ -132,14 +132,8 @@ def score_band(case, w, fits) -> dict:
     med, low, high = (float(vals[o][min(len(vals) - 1, np.searchsorted(cum, p - 1e-12))])
                       + case["offset"] for p in (0.5, lo_q, hi_q))
     status = case["base"]["status"]
-    if status not in ("already_exceeded", "undecided"):
-        if not fits:
-            status = "lack_of_fit"
-        elif not np.isfinite(med):
-            status = "beyond_horizon"
-        else:   # a date needs a significant rise (forecast_event)
-            status = ("forecast" if case["p_rise"] < SETTINGS.rise_level
-                      else "no_significant_rise")
+    if status not in ("already_exceeded", "undecided"):   # the trend's status, as forecast_event
+        status = fcm.trend_status(fits, med, case["p_rise"], SETTINGS.rise_level)
     true, t_last = case["truth"]["true_years"], case["t_last"] + case["offset"]
     within = bool(true <= t_last + case["horizon"] + 1e-6)
     banded = bool(np.isfinite(low))

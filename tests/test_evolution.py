@@ -97,6 +97,9 @@ def test_figure_kde_equals_scipy(bw_method):
         x = np.linspace(-1.0, samples.max() * 1.2, 701)
         ref = stats.gaussian_kde(samples, bw_method=bw_method)(x)
         np.testing.assert_allclose(pdf_1d(samples, x, bw_method), ref, rtol=1e-10, atol=1e-300)
+    for bad in ([1.0], [2.0, 2.0, 2.0]):   # no bandwidth to take: refused, as scipy refuses
+        with pytest.raises(ValueError, match="2 distinct finite samples"):
+            pdf_1d(np.array(bad), x, bw_method)
 
 
 def test_figures_write_pngs(tmp_path):

@@ -630,7 +630,7 @@ def crossing_band(crossings, settings: ForecastSettings) -> tuple[float, float, 
                  for p in (0.5, *settings.band_quantiles()))
 
 
-def _trend_status(fits: bool, median: float, p_rise: float, rise_level: float) -> str:
+def trend_status(fits: bool, median: float, p_rise: float, rise_level: float) -> str:
     """What the trend gives: lack_of_fit, beyond_horizon (the median crossing beyond the
     horizon), forecast, or no_significant_rise (a median crossing from an insignificant rise)."""
     if not fits:
@@ -745,7 +745,7 @@ def forecast_event(t, series: QuantileSeries, settings: ForecastSettings,
     # short record otherwise reads as a trend that crosses (docs/validation.md, Forecast: the
     # dangerous side); the band stays
     p_rise = rise_p(t, series, prior)
-    status = _trend_status(fits, median, p_rise, settings.rise_level)
+    status = trend_status(fits, median, p_rise, settings.rise_level)
 
     # curve of q and of the model probability P(R > 1) (location shift of ln R at the last
     # inspection's spread, pooled shape)

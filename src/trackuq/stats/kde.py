@@ -269,6 +269,10 @@ def pdf_1d(samples: np.ndarray, x: np.ndarray, bw_method: str = "scott") -> np.n
     samples = np.asarray(samples, dtype=np.float64).ravel()
     x = np.asarray(x, dtype=np.float64)
     n = samples.size
+    # as scipy.stats.gaussian_kde, which refuses these: no bandwidth to take from the sample
+    if n < 2 or not np.all(np.isfinite(samples)) or np.ptp(samples) == 0:
+        raise ValueError(f"pdf_1d: a kernel estimate needs at least 2 distinct finite samples, "
+                         f"got {n}")
     h = float(np.std(samples, ddof=1)) * bandwidth_factor(n, 1, bw_method)
     flat = x.ravel()
     out = np.empty(flat.size)
