@@ -70,7 +70,7 @@ def test_every_job_went_through_the_scheduler(slurm_run):
     rules = set()
     for step in ("keep_going", "resumed"):
         rules |= set(re.findall(r"^\s*rule (\w+):$", output(slurm_run[step]), re.M))
-    assert {"build_global_model", "search_delta_refined", "run_vehicle", "simulate_campaign",
+    assert {"build_global_model", "search_delta", "run_vehicle", "simulate_campaign",
             "identify_output_noise", "evolve_indicators", "rank_stretches",
             "summarise_run"} <= rules
 

@@ -50,7 +50,7 @@ def test_line_wide_stages_run_once_and_per_stretch_jobs_scale(line_dag):
         assert stats.get(rule) == 1, rule
     blocks = {r: n for r, n in stats.items() if r.startswith("synthesise_stretches_")}
     assert len(blocks) == 8 and set(blocks.values()) == {1}  # 200 stretches, 25 per job
-    for rule in ("search_delta_refined", "plot_tau0_figures", "evolve_indicators",
+    for rule in ("search_delta", "plot_tau0_figures", "evolve_indicators",
                  "plot_evolution"):
         assert stats[rule] == 200, rule
     # the adaptive sampling's first look: one train chunk, one look and one aggregation per

@@ -124,7 +124,7 @@ def test_editing_one_record_reruns_only_that_stretch(tiny_run):
     assert not jobs["wildcards"].str.contains("S0008").any()
     # the line-level model is kept, its database too
     assert not {"collect_database", "build_global_model"} & set(jobs["rule"])
-    assert "search_delta_coarse" not in set(jobs["rule"])  # delta is identified at tau 0 only
+    assert "search_delta" not in set(jobs["rule"])  # delta is identified at tau 0 only
     per_tau = jobs[jobs["wildcards"].str.contains("tau=")]
     assert set(per_tau["wildcards"].str.extract(r"tau=(\d+)")[0]) == {"1"}
     assert {"run_vehicle", "aggregate_inspection", "evolve_indicators"} <= set(jobs["rule"])
@@ -141,7 +141,7 @@ def test_more_realizations_run_only_the_missing_chunks(tiny_run):
     vehicle = jobs[jobs["rule"] == "run_vehicle"]
     chunks = set(vehicle["wildcards"].str.extract(r"chunk=(\d+)")[0])
     assert chunks <= {"1", "2"} and "2" in chunks  # chunk 0 (realizations 0-1) is untouched
-    assert "search_delta_refined" not in set(jobs["rule"])
+    assert "search_delta" not in set(jobs["rule"])
     higher_cap = {**TINY, "local_model": {**TINY["local_model"], "n_realizations": 6}}
     (tiny_run / "tiny_cap.yaml").write_text(yaml.safe_dump(higher_cap))
     jobs = planned_jobs(tiny_run, config="tiny_cap.yaml")
@@ -247,7 +247,7 @@ def test_own_line_without_campaign_plans_no_campaign_rule(tiny_run):
     (tiny_run / "own.yaml").write_text(yaml.safe_dump(OWN))
     jobs = planned_jobs(tiny_run, "--forceall", config="own.yaml")
     rules = set(jobs["rule"])
-    assert {"check_data", "build_global_model", "search_delta_refined", "run_vehicle",
+    assert {"check_data", "build_global_model", "search_delta", "run_vehicle",
             "aggregate_inspection", "evolve_indicators", "rank_stretches", "summarise_run",
             "plot_evolution"} <= rules
     assert not rules & {"synthesise_line", "write_reference_vehicle", "run_reference_train",
@@ -334,7 +334,7 @@ def test_new_inspection_runs_only_its_jobs(own_run, tiny_run, tmp_path):
     per_tau = s3[s3["wildcards"].str.contains("tau=")]
     assert set(per_tau["wildcards"].str.extract(r"tau=(\d+)")[0]) == {"3"}
     assert {"run_vehicle", "evolve_indicators", "plot_evolution"} <= set(s3["rule"])
-    assert not {"build_global_model", "search_delta_coarse", "search_delta_refined"} & set(
+    assert not {"build_global_model", "search_delta"} & set(
         jobs["rule"])
 
 
@@ -362,7 +362,7 @@ def test_data_sets_never_share_results(tiny_run, own_run):
 @pytest.mark.workflow
 def test_targets_on_the_command_line(tiny_run):
     jobs = planned_jobs(tiny_run, "--forceall", "--config", "targets=S0003")
-    assert not jobs[jobs["rule"] == "search_delta_refined"]["wildcards"].str.contains("S0008").any()
+    assert not jobs[jobs["rule"] == "search_delta"]["wildcards"].str.contains("S0008").any()
     out = snakemake(tiny_run, "-n", "--config", "targets=[S03]", check=False)
     text = out.stdout + out.stderr
     assert out.returncode != 0 and "did you mean" in text and "S0003" in text

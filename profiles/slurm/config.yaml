@@ -33,12 +33,9 @@ set-resources:
   build_global_model:
     mem_mb: 1500
     runtime: "10 * attempt"
-  search_delta_coarse:
+  search_delta:
     mem_mb: 1500
-    runtime: "10 * attempt"
-  search_delta_refined:
-    mem_mb: 1500
-    runtime: "10 * attempt"
+    runtime: "20 * attempt"
   run_vehicle:
     mem_mb: 1500
     runtime: "45 * attempt"
@@ -55,13 +52,11 @@ set-resources:
     runtime: "30 * attempt"
 # Job groups: a chain of short jobs goes to the scheduler as one job (one submission, one
 # Snakemake start on the node instead of one per job). Each group is a connected part of the
-# DAG: per stretch (the delta search's two stages; the evolution and its figures) or per
-# curvature class (the output noise and its figure). A chunk's sampling and train run, and an
-# inspection's aggregation, output noise and figure, are one rule each already.
+# DAG: per stretch (the evolution and its figures) or per curvature class (the output noise and
+# its figure). A chunk's sampling and train run, an inspection's aggregation, output noise and
+# figure, and the delta search's two grids are one rule each already.
 groups:
   evolve_indicators: stretch
   plot_evolution: stretch
-  search_delta_coarse: delta
-  search_delta_refined: delta
   identify_output_noise: output_noise
   plot_output_noise: output_noise

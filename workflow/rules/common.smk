@@ -60,11 +60,13 @@ DATA_CHECK = f"{RESULTS}/data_check.json"
 DATABASE = f"{RESULTS}/global_model/database.h5"
 #: the software of every job (`snakemake --use-conda`), relative to the rule files
 CONDA_ENV = "../envs/trackuq.yaml"
-# jobs off the chain to the answer (the figures of the inputs; the thresholds, needed only once
-# the train has run) wait for the jobs of that chain: Snakemake runs the ready job of highest
-# priority first, then the one with the largest inputs. The train's characterisation keeps the
-# default: at full size it takes minutes, and started last it would end the run alone.
+# jobs off the chain to the answer wait for the jobs of that chain: Snakemake runs the ready job
+# of highest priority first, then the one with the largest inputs. The thresholds are needed
+# once the train has run (by the first aggregation), the figures of the inputs by nothing but
+# the report, so they come last. The train's characterisation keeps the default: at full size
+# it takes minutes, and started last it would end the run alone.
 SIDE_JOB_PRIORITY = -1
+FIGURE_PRIORITY = -2
 
 
 def _same_data_set():

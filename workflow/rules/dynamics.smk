@@ -8,7 +8,7 @@ rule run_vehicle:
     input:
         model=rules.build_global_model.output.model,
         measurement=TAU_MEASUREMENT,
-        delta=rules.search_delta_refined.output[0],
+        delta=rules.search_delta.output.delta,
         stretches=f"{DATA_DIR}/stretches.csv",
         vehicle=config["vehicle"]["file"],
     output:
@@ -114,7 +114,7 @@ rule plot_tau0_figures:
     input:
         model=rules.build_global_model.output.model,
         measurement=TAU0_MEASUREMENT,
-        delta=rules.search_delta_refined.output[0],
+        delta=rules.search_delta.output.delta,
         samples=lambda wc: local_sample_chunks(wc.stretch, 0),
         chunks=lambda wc: sampled_chunks(wc.stretch, 0),
     output:
@@ -144,7 +144,7 @@ rule plot_tau0_figures:
         ),
     log:
         f"{LOGS}/plot_tau0_figures/{{stretch}}.log",
-    priority: SIDE_JOB_PRIORITY
+    priority: FIGURE_PRIORITY
     conda:
         CONDA_ENV
     resources:

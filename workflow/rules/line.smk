@@ -123,7 +123,7 @@ rule plot_line_section:
         ),
     log:
         f"{LOGS}/plot_line_section.log",
-    priority: SIDE_JOB_PRIORITY
+    priority: FIGURE_PRIORITY
     conda:
         CONDA_ENV
     resources:
@@ -147,7 +147,7 @@ if SYNTHETIC:
             ),
         log:
             f"{LOGS}/plot_synthetic_psd.log",
-        priority: SIDE_JOB_PRIORITY
+        priority: FIGURE_PRIORITY
         conda:
             CONDA_ENV
         resources:

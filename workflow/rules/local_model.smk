@@ -24,46 +24,26 @@ rule tabulate_projection_residuals:
         "../scripts/tabulate_projection_residuals.py"
 
 
-rule search_delta_coarse:
+rule search_delta:
+    # the coarse grid then the refined grid around its optimum, one job (the second stage
+    # cannot start before the first ends, so two jobs only paid a second start)
     input:
         model=rules.build_global_model.output.model,
         measurement=TAU0_MEASUREMENT,
     output:
-        f"{RESULTS}/stretches/{{stretch}}/delta_coarse.json",
+        coarse=f"{RESULTS}/stretches/{{stretch}}/delta_coarse.json",
+        delta=f"{RESULTS}/stretches/{{stretch}}/delta.json",
     log:
-        f"{LOGS}/search_delta_coarse/{{stretch}}.log",
+        f"{LOGS}/search_delta/{{stretch}}.log",
     benchmark:
-        f"{BENCH}/search_delta_coarse/{{stretch}}.tsv"
+        f"{BENCH}/search_delta/{{stretch}}.tsv"
     conda:
         CONDA_ENV
     resources:
         mem_mb=4000,
-        runtime=15,
+        runtime=30,
     params:
         settings=config["delta"],
         seed=config["seed"],
     script:
-        "../scripts/search_delta_coarse.py"
-
-
-rule search_delta_refined:
-    input:
-        model=rules.build_global_model.output.model,
-        measurement=TAU0_MEASUREMENT,
-        coarse=rules.search_delta_coarse.output[0],
-    output:
-        f"{RESULTS}/stretches/{{stretch}}/delta.json",
-    log:
-        f"{LOGS}/search_delta_refined/{{stretch}}.log",
-    benchmark:
-        f"{BENCH}/search_delta_refined/{{stretch}}.tsv"
-    conda:
-        CONDA_ENV
-    resources:
-        mem_mb=4000,
-        runtime=15,
-    params:
-        settings=config["delta"],
-        seed=config["seed"],
-    script:
-        "../scripts/search_delta_refined.py"
+        "../scripts/search_delta.py"

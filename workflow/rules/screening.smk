@@ -75,7 +75,7 @@ checkpoint screen_inspection:
     input:
         model=rules.build_global_model.output.model,
         measurement=TAU_MEASUREMENT,
-        delta=rules.search_delta_refined.output[0],
+        delta=rules.search_delta.output.delta,
         stretches=f"{DATA_DIR}/stretches.csv",
         vehicle=config["vehicle"]["file"],
         frf=lambda wc: f"{RESULTS}/screening/{STRETCH_CLASS[wc.stretch]}/frf.npz",

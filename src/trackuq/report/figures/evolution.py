@@ -32,7 +32,7 @@ from trackuq.dynamics.indicators import (  # noqa: E402
     indicator,
     to_display,
 )
-from trackuq.report.figures import save_figure  # noqa: E402
+from trackuq.report.figures import grid_layout, save_figure  # noqa: E402
 
 SIM_COLOUR, MOD_COLOUR = "#d7301f", "#2b5cab"
 #: What a title says of C_mod when no noise model was applied (C_mod = C_sim, Eq 20 without B_out)
@@ -109,7 +109,7 @@ def plot_figure8(c_sim_0, c_mod_0, c_sim_k, c_mod_k, path, tau_labels=("tau_0", 
     what = (" without (sim) and with (mod) output noise" if noise else f", {NO_NOISE}")
     fig.suptitle(f"PDFs of the indicators{what}, first and last inspection (paper Figure 8)",
                  fontsize=10)
-    fig.tight_layout()
+    grid_layout(fig)
     save_figure(fig, path)
 
 
@@ -132,7 +132,7 @@ def plot_figure9(c_mod_list, tau_labels, thresholds, path, noise: bool = True) -
     what = "" if noise else f", {NO_NOISE},"
     fig.suptitle(f"PDFs of $C^{{mod}}_j / c^*_j${what} at several inspections; dotted: "
                  f"threshold (paper Figure 9)", fontsize=10)
-    fig.tight_layout()
+    grid_layout(fig)
     save_figure(fig, path)
 
 
@@ -164,7 +164,7 @@ def plot_figure10(dates, mean, low, high, thresholds, path, band_label="90 % ban
     what = " with output noise" if noise else f", {NO_NOISE}"
     fig.suptitle(f"Long-term evolution of the indicators{what}: mean, band and threshold "
                  f"(paper Figure 10, all indicators)", fontsize=10)
-    fig.tight_layout()
+    grid_layout(fig, bottom=0.75, hgap=0.4)
     save_figure(fig, path)
 
 
@@ -270,7 +270,7 @@ def plot_exceedance_grid(observed: pd.DataFrame, curves: pd.DataFrame, table: pd
     stretch = table["stretch_id"].iloc[0]
     fig.suptitle(f"Stretch {stretch}: probability of exceeding each limit, the decision at each "
                  f"inspection and the forecast of the date it reaches the risk level", fontsize=10)
-    fig.tight_layout()
+    grid_layout(fig, bottom=0.45, top=1.0, hgap=1.0)
     save_figure(fig, path)
 
 
@@ -292,5 +292,5 @@ def plot_indicators_at_tau(c_sim, c_mod, thresholds, path, tau_label: str,
     what = " and C_mod (with output noise)" if noise else f", {NO_NOISE}"
     fig.suptitle(f"Indicators at {tau_label}: C_sim (train model){what}; "
                  f"{c_sim.shape[0]} realizations", fontsize=10)
-    fig.tight_layout()
+    grid_layout(fig)
     save_figure(fig, path)

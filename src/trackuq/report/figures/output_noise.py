@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 import scipy.stats  # noqa: E402
 
 from trackuq.dynamics.indicators import N_INDICATORS  # noqa: E402
-from trackuq.report.figures import save_figure  # noqa: E402
+from trackuq.report.figures import grid_layout, save_figure  # noqa: E402
 from trackuq.stats.kde import binned_kde_1d, pdf_1d, silverman_bandwidth_1d  # noqa: E402
 
 EXP_COLOUR, SIM_COLOUR, MOD_COLOUR = "#000000", "#d7301f", "#2b5cab"
@@ -131,5 +131,5 @@ def plot_eta_marginals(eta_exp, eta_model, path, title: str = "") -> None:
         ax.set_title(rf"$\eta_{{{j + 1}}}$", fontsize=9)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(title or r"Marginal PDFs of $\eta^{exp}$ and of the fitted PCE", fontsize=10)
-    fig.tight_layout()
+    grid_layout(fig, left=0.65, right=0.2, bottom=0.45, top=0.7, wgap=0.65, hgap=0.5)
     save_figure(fig, path)

@@ -13,7 +13,7 @@ from matplotlib.ticker import NullLocator  # noqa: E402
 from trackuq import CHANNELS, CURVATURE_CLASSES  # noqa: E402
 from trackuq.data import spectra
 from trackuq.data.synthetic import design_alignment, target_psd  # noqa: E402
-from trackuq.report.figures import save_figure  # noqa: E402
+from trackuq.report.figures import grid_layout, save_figure  # noqa: E402
 
 CLASS_COLOURS = {
     "tangent": "#d9d9d9",
@@ -110,7 +110,7 @@ def plot_psd_comparison(series: dict, step_m: float, path, level: str = "low",
     fig.suptitle(
         f"Synthetic line against its target spectra; shaded: {band_m[0]:g}-{band_m[1]:g} m",
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))  # the legend below the panels, off the data
+    grid_layout(fig, left=0.9, right=0.2, bottom=1.2, top=1.1, wgap=0.7, hgap=0.7)  # legend below
     save_figure(fig, path, dpi=130)
 
 
