@@ -102,6 +102,7 @@ def test_figure_kde_equals_scipy(bw_method):
             pdf_1d(np.array(bad), x, bw_method)
 
 
+@pytest.mark.slow
 def test_figures_write_pngs(tmp_path):
     from trackuq.report.figures import evolution as fe
 

@@ -478,6 +478,7 @@ def _rise_rate(form, n, seed):
     return float(np.mean(np.array(p) < 0.05))
 
 
+@pytest.mark.slow
 def test_the_rise_test_holds_its_level_with_correlated_inspections(seed):
     """rise_p below 0.05 on at most 0.11 of 300 flat histories with the AR(1) wander (measured
     0.06-0.08: slightly above the level, the grid's posterior on short records leaning to less

@@ -124,6 +124,7 @@ def test_quasi_static_curving_with_cant_deficiency(veh):
     assert dq < 0          # outer (right) wheels loaded in a left-hand curve
 
 
+@pytest.mark.slow
 def test_transition_classes_run_and_differ(veh):
     """Entrance: tangent before, the full curve's lateral force after; exit: the reverse. The
     reference is the steady-curve value of the same wheelset (the car-body sway lags inside a

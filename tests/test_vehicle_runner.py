@@ -30,6 +30,7 @@ def sim(veh):
     return make_simulator(veh, TrackDesign("tangent", L), 0.5, 300.0)
 
 
+@pytest.mark.slow
 def test_runs_from_the_shared_lead_in_do_not_depend_on_the_run_before(veh, sim):
     """The same realization gives bitwise the same response on a fresh simulator and after
     another realization, and agrees with a run through the lead-in within 1e-4."""
