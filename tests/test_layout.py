@@ -110,6 +110,8 @@ DEFERRED_IMPORTS = {
     "src/trackuq/dynamics/monte_carlo.py",
     # read while the workflow is parsed (the campaign's plan): the train loads where it is built
     "src/trackuq/data/synthetic_campaign.py",
+    # the figures and the decisions use the 1-D estimates: numba loads with the grid KDE's kernels
+    "src/trackuq/stats/kde.py",
 }
 
 

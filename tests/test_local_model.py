@@ -116,7 +116,7 @@ def test_grid_kde_equals_scipy_on_same_samples(gm, x0):
 
 
 def test_kernel_exp_accuracy():
-    from trackuq.stats.kde import exp_nonpos
+    from trackuq.stats.kde_kernels import exp_nonpos
 
     x = -np.concatenate([np.linspace(0, 40, 200_001), np.geomspace(1e-12, 800, 20_001)])
     ref = np.exp(x)
