@@ -57,6 +57,8 @@ rule calibrate_decisions:
         f"{RESULTS}/calibration/decisions.csv",
     log:
         f"{LOGS}/calibration/decisions.log",
+    benchmark:
+        f"{BENCH}/calibration/decisions.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -77,6 +79,8 @@ rule calibrate_forecast:
         cases=f"{RESULTS}/calibration/forecast_cases.csv",
     log:
         f"{LOGS}/calibration/forecast.log",
+    benchmark:
+        f"{BENCH}/calibration/forecast.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -101,6 +105,8 @@ rule calibration:
         ),
     log:
         f"{LOGS}/calibration/page.log",
+    benchmark:
+        f"{BENCH}/calibration/page.tsv"
     conda:
         CONDA_ENV
     resources:

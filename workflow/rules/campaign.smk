@@ -13,6 +13,8 @@ if SYNTHETIC and NOISE_SOURCE == "campaign":
             f"{RESULTS}/campaign/reference_vehicle.yaml",
         log:
             f"{LOGS}/write_reference_vehicle.log",
+        benchmark:
+            f"{BENCH}/write_reference_vehicle.tsv"
         conda:
             CONDA_ENV
         resources:
@@ -61,6 +63,8 @@ if SYNTHETIC and NOISE_SOURCE == "campaign":
             geometry=[campaign_geometry(r) for r in CAMPAIGN_PLAN["run_id"]],
         log:
             f"{LOGS}/assemble_synthetic_campaign.log",
+        benchmark:
+            f"{BENCH}/assemble_synthetic_campaign.tsv"
         conda:
             CONDA_ENV
         resources:
@@ -116,6 +120,8 @@ if NOISE_SOURCE == "campaign":
             runs=f"{RESULTS}/campaign/simulated_runs.csv",
         log:
             f"{LOGS}/pair_campaign.log",
+        benchmark:
+            f"{BENCH}/pair_campaign.tsv"
         conda:
             CONDA_ENV
         resources:

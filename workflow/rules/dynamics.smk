@@ -53,6 +53,8 @@ checkpoint decide_sampling:
         f"{RESULTS}/stretches/{{stretch}}/tau_{{tau}}/sampling/look_{{look}}.json",
     log:
         f"{LOGS}/decide_sampling/{{stretch}}_tau{{tau}}_look{{look}}.log",
+    benchmark:
+        f"{BENCH}/decide_sampling/{{stretch}}_tau{{tau}}_look{{look}}.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -96,6 +98,8 @@ rule aggregate_inspection:
         ),
     log:
         f"{LOGS}/aggregate_inspection/{{stretch}}_tau{{tau}}.log",
+    benchmark:
+        f"{BENCH}/aggregate_inspection/{{stretch}}_tau{{tau}}.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -144,6 +148,8 @@ rule plot_tau0_figures:
         ),
     log:
         f"{LOGS}/plot_tau0_figures/{{stretch}}.log",
+    benchmark:
+        f"{BENCH}/plot_tau0_figures/{{stretch}}.tsv"
     priority: FIGURE_PRIORITY
     conda:
         CONDA_ENV

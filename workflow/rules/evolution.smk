@@ -9,6 +9,8 @@ rule derive_thresholds:
         f"{RESULTS}/thresholds.csv",
     log:
         f"{LOGS}/derive_thresholds.log",
+    benchmark:
+        f"{BENCH}/derive_thresholds.tsv"
     priority: SIDE_JOB_PRIORITY
     conda:
         CONDA_ENV
@@ -53,6 +55,8 @@ rule evolve_indicators:
         ),
     log:
         f"{LOGS}/evolve_indicators/{{stretch}}.log",
+    benchmark:
+        f"{BENCH}/evolve_indicators/{{stretch}}.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -109,6 +113,8 @@ rule plot_evolution:
         ),
     log:
         f"{LOGS}/plot_evolution/{{stretch}}.log",
+    benchmark:
+        f"{BENCH}/plot_evolution/{{stretch}}.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -133,6 +139,8 @@ rule rank_stretches:
         f"{RESULTS}/maintenance_ranking.csv",
     log:
         f"{LOGS}/rank_stretches.log",
+    benchmark:
+        f"{BENCH}/rank_stretches.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -153,6 +161,8 @@ rule report_answer:
         ),
     log:
         f"{LOGS}/report_answer.log",
+    benchmark:
+        f"{BENCH}/report_answer.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -194,6 +204,8 @@ rule summarise_run:
         ),
     log:
         f"{LOGS}/summarise_run.log",
+    benchmark:
+        f"{BENCH}/summarise_run.tsv"
     conda:
         CONDA_ENV
     resources:
@@ -231,6 +243,8 @@ rule plot_line_view:
         table=f"{RESULTS}/line_view.csv",
     log:
         f"{LOGS}/plot_line_view.log",
+    benchmark:
+        f"{BENCH}/plot_line_view.tsv"
     conda:
         CONDA_ENV
     resources:

@@ -35,6 +35,8 @@ if SYNTHETIC:
                 measurements=block_measurements(_ids),
             log:
                 f"{LOGS}/synthesise_stretches/block_{_block}.log",
+            benchmark:
+                f"{BENCH}/synthesise_stretches/block_{_block}.tsv"
             conda:
                 CONDA_ENV
             resources:
@@ -56,6 +58,8 @@ rule check_data:
         DATA_CHECK,
     log:
         f"{LOGS}/check_data.log",
+    benchmark:
+        f"{BENCH}/check_data.tsv"
     # the first job of a run: every problem of every file, listed before the long jobs start
     priority: 100
     conda:
@@ -123,6 +127,8 @@ rule plot_line_section:
         ),
     log:
         f"{LOGS}/plot_line_section.log",
+    benchmark:
+        f"{BENCH}/plot_line_section.tsv"
     priority: FIGURE_PRIORITY
     conda:
         CONDA_ENV
@@ -147,6 +153,8 @@ if SYNTHETIC:
             ),
         log:
             f"{LOGS}/plot_synthetic_psd.log",
+        benchmark:
+            f"{BENCH}/plot_synthetic_psd.tsv"
         priority: FIGURE_PRIORITY
         conda:
             CONDA_ENV

@@ -15,6 +15,8 @@ rule tabulate_projection_residuals:
         f"{RESULTS}/stretches/{{stretch}}/projection.csv",
     log:
         f"{LOGS}/tabulate_projection_residuals/{{stretch}}.log",
+    benchmark:
+        f"{BENCH}/tabulate_projection_residuals/{{stretch}}.tsv"
     conda:
         CONDA_ENV
     resources:

@@ -54,6 +54,8 @@ rule plot_output_noise:
         ),
     log:
         f"{LOGS}/plot_output_noise/{{cls}}.log",
+    benchmark:
+        f"{BENCH}/plot_output_noise/{{cls}}.tsv"
     conda:
         CONDA_ENV
     resources:
