@@ -34,7 +34,8 @@ CHUNKED = {
     "run_reference_train": ("campaign", "run"),
     "simulate_campaign": ("campaign", "run"),
 }
-REALIZATION = re.compile(r"realization \d+: .*\(([\d.]+) CPU-s\)")
+#: "realization 3: ok  (2.71 CPU-s; steps [0.0025] s, events: none)" in the job's log
+REALIZATION = re.compile(r"realization \d+: \S+\s+\(([\d.]+) CPU-s[;)]")
 BUILD = re.compile(r"model built in ([\d.]+) CPU-s")
 RUNTIME_MARGIN, MIN_RUNTIME_MIN, MEM_MARGIN = 3.0, 5, 2.0
 #: Per SLURM job: interpreter, imports and two Snakemake starts (CPU-s, bench_paper_scale.py)
@@ -89,6 +90,8 @@ def main() -> None:
     for rule, g in runs.groupby("rule", sort=False):
         if rule in CHUNKED:
             g = g[g["n"] > 0]
+            if g.empty:
+                raise SystemExit(f"{rule}: no run's CPU time in its logs ({REALIZATION.pattern})")
             per_cpu = g["cpu_s"].sum() / g["n"].sum()
             size = cluster[CHUNKED[rule][0]]["chunk_size"]
             job_wall = per_cpu * size + JOB_START_S
