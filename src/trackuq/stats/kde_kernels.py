@@ -42,6 +42,16 @@ def exp_nonpos(x, pow2=POW2_NEG):
     return out
 
 
+@numba.njit(inline="always", fastmath=_FAST)
+def _half_quad(l, e0, e1, e2, e3, j):
+    """0.5 ||L e_j||^2 for the lower-triangular L given row by row in ``l`` (10 entries)."""
+    z0 = l[0] * e0[j]
+    z1 = l[1] * e0[j] + l[2] * e1[j]
+    z2 = l[3] * e0[j] + l[4] * e1[j] + l[5] * e2[j]
+    z3 = l[6] * e0[j] + l[7] * e1[j] + l[8] * e2[j] + l[9] * e3[j]
+    return 0.5 * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3)
+
+
 @numba.njit(parallel=True, cache=True, fastmath=_FAST)
 def lse_nodes(E0, E1, E2, E3, Linv, pow2, out):
     """out[node] = log sum_j exp(-0.5 ||Linv[node] e_j||^2), e_j = (E0[i0,j], .., E3[i3,j]).
@@ -62,32 +72,18 @@ def lse_nodes(E0, E1, E2, E3, Linv, pow2, out):
         i1 = r % n1
         i0 = r // n1
         L = Linv[node]
-        l00 = L[0, 0]
-        l10, l11 = L[1, 0], L[1, 1]
-        l20, l21, l22 = L[2, 0], L[2, 1], L[2, 2]
-        l30, l31, l32, l33 = L[3, 0], L[3, 1], L[3, 2], L[3, 3]
+        l = (L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2], L[3, 0], L[3, 1], L[3, 2],
+             L[3, 3])
         e0, e1, e2, e3 = E0[i0], E1[i1], E2[i2], E3[i3]
         h = 0.0
         s = 0.0
         for j in range(n):
-            z0 = l00 * e0[j]
-            z1 = l10 * e0[j] + l11 * e1[j]
-            z2 = l20 * e0[j] + l21 * e1[j] + l22 * e2[j]
-            z3 = l30 * e0[j] + l31 * e1[j] + l32 * e2[j] + l33 * e3[j]
-            s += _exp_nonpos(-0.5 * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3), pow2)
+            s += _exp_nonpos(-_half_quad(l, e0, e1, e2, e3, j), pow2)
         if not s > 1e-280:
             h = 1e308
             for j in range(n):
-                z0 = l00 * e0[j]
-                z1 = l10 * e0[j] + l11 * e1[j]
-                z2 = l20 * e0[j] + l21 * e1[j] + l22 * e2[j]
-                z3 = l30 * e0[j] + l31 * e1[j] + l32 * e2[j] + l33 * e3[j]
-                h = min(h, 0.5 * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3))
+                h = min(h, _half_quad(l, e0, e1, e2, e3, j))
             s = 0.0
             for j in range(n):
-                z0 = l00 * e0[j]
-                z1 = l10 * e0[j] + l11 * e1[j]
-                z2 = l20 * e0[j] + l21 * e1[j] + l22 * e2[j]
-                z3 = l30 * e0[j] + l31 * e1[j] + l32 * e2[j] + l33 * e3[j]
-                s += _exp_nonpos(h - 0.5 * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3), pow2)
+                s += _exp_nonpos(h - _half_quad(l, e0, e1, e2, e3, j), pow2)
         out[node] = math.log(s) - h
