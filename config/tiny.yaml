@@ -1,5 +1,5 @@
-# A smoke run of the whole workflow on a tiny line, by hand, in under a minute on 2 cores (about
-# 95 CPU-s over 24 jobs, measured in docs/validation.md, "The tiny run under a minute"):
+# A smoke run of the whole workflow on a tiny line, by hand, in under a minute on 2 cores
+# (docs/validation.md, "The tiny run under a minute"):
 #   snakemake --cores 2 --configfile config/tiny.yaml
 # One target stretch of 100 m on a line of four, three inspections, two realizations per
 # inspection, no model-error noise (no campaign) and the train characterised without its
