@@ -107,7 +107,8 @@ def copy_project(dest: Path, config: dict) -> Path:
 
 
 def planned_jobs(workdir, *args, config="tiny.yaml") -> pd.DataFrame:
-    """Jobs a dry run would execute: rule and wildcards of each (from --summary-free output)."""
+    """Jobs a dry run would execute: rule, wildcards, number of input files and priority of
+    each (from --summary-free output)."""
     out = snakemake(workdir, "-n", *args, config=config)
     text = out.stdout + out.stderr
     rows, rule = [], None
@@ -116,10 +117,15 @@ def planned_jobs(workdir, *args, config="tiny.yaml") -> pd.DataFrame:
         kind = line.split(" ", 1)[0]
         if kind in ("rule", "localrule", "checkpoint", "localcheckpoint") and line.endswith(":"):
             rule = line[len(kind) + 1:-1]
-            rows.append({"rule": rule, "wildcards": ""})
+            rows.append({"rule": rule, "wildcards": "", "n_inputs": 0, "priority": 0})
         elif line.startswith("wildcards:") and rows:
             rows[-1]["wildcards"] = line[len("wildcards:"):].strip()
-    return pd.DataFrame(rows, columns=["rule", "wildcards"])
+        elif line.startswith("input:") and rows:
+            rows[-1]["n_inputs"] = len(line[len("input:"):].split(", "))
+        elif line.startswith("priority:") and rows:  # "highest" for --prioritize targets
+            value = line[len("priority:"):].strip()
+            rows[-1]["priority"] = float("inf") if value == "highest" else int(value)
+    return pd.DataFrame(rows, columns=["rule", "wildcards", "n_inputs", "priority"])
 
 
 def spoil(path: Path) -> str:

@@ -91,3 +91,17 @@ def test_screening_gates_the_train_chunks_of_the_inspections_it_may_decide(tmp_p
     assert "stretch=S0008, tau=1, chunk=0" not in chunks
     assert {"stretch=S0008, tau=0, chunk=0", "stretch=S0008, tau=2, chunk=0",
             "stretch=S0003, tau=1, chunk=0"} <= chunks
+
+
+@pytest.mark.workflow
+def test_no_job_that_reads_every_record_waits_behind_the_others(tmp_path):
+    """While a job waits for a core, Snakemake sizes its inputs at each of its scheduling
+    passes (one second after every pass and after every job's end): a job that reads every
+    record of the line, left waiting by a negative priority, kept Snakemake's own process
+    busy through a default run (docs/validation.md, "The scheduler's passes"). Broken once:
+    with the figures' priority (-2) on plot_synthetic_psd it failed."""
+    jobs = planned_jobs(copy_project(tmp_path, TINY))
+    n_records = TINY["synthetic"]["n_stretches"] * TINY["synthetic"]["n_inspections"]
+    readers = jobs[jobs["n_inputs"] >= n_records]
+    assert {"check_data", "plot_synthetic_psd"} <= set(readers["rule"]), readers
+    assert (readers["priority"] >= 0).all(), readers

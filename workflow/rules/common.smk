@@ -63,8 +63,9 @@ CONDA_ENV = "../envs/trackuq.yaml"
 # jobs off the chain to the answer wait for the jobs of that chain: Snakemake runs the ready job
 # of highest priority first, then the one with the largest inputs. The thresholds are needed
 # once the train has run (by the first aggregation), the figures of the inputs by nothing but
-# the report, so they come last. The train's characterisation keeps the default: at full size
-# it takes minutes, and started last it would end the run alone.
+# the report, so they come last; not the line's PSD, which reads every record (line.smk). The
+# train's characterisation keeps the default: at full size it takes minutes, and started last
+# it would end the run alone.
 SIDE_JOB_PRIORITY = -1
 FIGURE_PRIORITY = -2
 

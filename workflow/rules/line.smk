@@ -155,7 +155,9 @@ if SYNTHETIC:
             f"{LOGS}/plot_synthetic_psd.log",
         benchmark:
             f"{BENCH}/plot_synthetic_psd.tsv"
-        priority: FIGURE_PRIORITY
+        # not FIGURE_PRIORITY: while a job waits, Snakemake sizes its inputs at every
+        # scheduling pass (about one a second), and this one reads every record of the line
+        # (docs/validation.md, "The scheduler's passes")
         conda:
             CONDA_ENV
         resources:
