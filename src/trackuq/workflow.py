@@ -1,4 +1,5 @@
-"""Glue for the Snakemake scripts: logging to the rule's log file, and clean failures.
+"""Glue for the Snakemake scripts: logging to the rule's log file, and clean failures; and
+one timer for Snakemake's scheduler (:func:`keep_one_reevaluation_timer`).
 
 A script does ``with run_logged(snakemake) as log:`` and then only reads inputs, calls the
 package and writes outputs. Errors go to the log with a one-line reason first, so that
@@ -10,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -65,3 +67,48 @@ def run_logged(smk):
         if stream is not None:
             sys.stderr = sys.__stderr__
             stream.close()
+
+
+def keep_one_reevaluation_timer() -> bool:
+    """Keep at most one pending re-evaluation timer in Snakemake's job scheduler.
+
+    Snakemake 9.27's scheduler ends every pass that leaves ready jobs waiting by starting a
+    timer that runs another pass after the rate limiter's timespan (1 s), and every job's end
+    starts a pass of its own: so each job ended adds one more series of passes a second, and
+    each pass sizes the inputs of every ready job. On a whole line the scheduler's own CPU
+    grows with the jobs ended (docs/validation.md, "The embedded 16-stretch line, and the
+    scheduler's timers"). One pending
+    timer keeps what the timers are for (a pass after the timespan, while jobs wait for the
+    rate limiter or for a core); a job's end still starts its pass at once. Scheduling order
+    only: no result depends on it. Returns whether the scheduler has the single timer.
+    """
+    try:
+        from snakemake.scheduling.job_scheduler import JobScheduler
+    except ImportError:   # another Snakemake layout: left as it is
+        return False
+    current = getattr(JobScheduler, "_schedule_reevalutation", None)
+    if current is None:
+        return False
+    if getattr(current, "keeps_one_timer", False):
+        return True
+    lock = threading.Lock()
+
+    def schedule_reevaluation(self, delay) -> None:
+        due = time.monotonic() + float(delay)
+        with lock:
+            pending = getattr(self, "_trackuq_timer_due", None)
+            if pending is not None and pending <= due:
+                return   # a pass is already due no later than this one
+            self._trackuq_timer_due = due
+
+        def fire():
+            with lock:
+                if getattr(self, "_trackuq_timer_due", None) == due:
+                    self._trackuq_timer_due = None
+            self._open_jobs.release()
+
+        threading.Timer(delay, fire).start()
+
+    schedule_reevaluation.keeps_one_timer = True
+    JobScheduler._schedule_reevalutation = schedule_reevaluation
+    return True

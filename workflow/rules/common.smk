@@ -12,6 +12,10 @@ from trackuq.dynamics import monte_carlo
 from trackuq.data import targets as target_selection
 from trackuq.report import summary
 from trackuq.errors import DataError
+from trackuq.workflow import keep_one_reevaluation_timer
+
+# Snakemake's scheduler: one pending pass timer instead of one more series per job ended
+keep_one_reevaluation_timer()
 
 
 def _normalised_targets(value):
