@@ -43,12 +43,12 @@ def exp_nonpos(x, pow2=POW2_NEG):
 
 
 @numba.njit(inline="always", fastmath=_FAST)
-def _half_quad(l, e0, e1, e2, e3, j):
-    """0.5 ||L e_j||^2 for the lower-triangular L given row by row in ``l`` (10 entries)."""
-    z0 = l[0] * e0[j]
-    z1 = l[1] * e0[j] + l[2] * e1[j]
-    z2 = l[3] * e0[j] + l[4] * e1[j] + l[5] * e2[j]
-    z3 = l[6] * e0[j] + l[7] * e1[j] + l[8] * e2[j] + l[9] * e3[j]
+def _half_quad(tri, e0, e1, e2, e3, j):
+    """0.5 ||L e_j||^2 for the lower-triangular L given row by row in ``tri`` (10 entries)."""
+    z0 = tri[0] * e0[j]
+    z1 = tri[1] * e0[j] + tri[2] * e1[j]
+    z2 = tri[3] * e0[j] + tri[4] * e1[j] + tri[5] * e2[j]
+    z3 = tri[6] * e0[j] + tri[7] * e1[j] + tri[8] * e2[j] + tri[9] * e3[j]
     return 0.5 * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3)
 
 
@@ -72,18 +72,18 @@ def lse_nodes(E0, E1, E2, E3, Linv, pow2, out):
         i1 = r % n1
         i0 = r // n1
         L = Linv[node]
-        l = (L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2], L[3, 0], L[3, 1], L[3, 2],
-             L[3, 3])
+        tri = (L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2], L[3, 0], L[3, 1], L[3, 2],
+               L[3, 3])
         e0, e1, e2, e3 = E0[i0], E1[i1], E2[i2], E3[i3]
         h = 0.0
         s = 0.0
         for j in range(n):
-            s += _exp_nonpos(-_half_quad(l, e0, e1, e2, e3, j), pow2)
+            s += _exp_nonpos(-_half_quad(tri, e0, e1, e2, e3, j), pow2)
         if not s > 1e-280:
             h = 1e308
             for j in range(n):
-                h = min(h, _half_quad(l, e0, e1, e2, e3, j))
+                h = min(h, _half_quad(tri, e0, e1, e2, e3, j))
             s = 0.0
             for j in range(n):
-                s += _exp_nonpos(h - _half_quad(l, e0, e1, e2, e3, j), pow2)
+                s += _exp_nonpos(h - _half_quad(tri, e0, e1, e2, e3, j), pow2)
         out[node] = math.log(s) - h
