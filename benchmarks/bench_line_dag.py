@@ -27,10 +27,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def copy_project(dest: Path, config: dict) -> Path:
+    """The project's workflow in ``dest`` (an existing copy is refreshed), ``config`` as
+    bench.yaml."""
     shutil.copy(ROOT / "Snakefile", dest / "Snakefile")
     ignore = shutil.ignore_patterns("__pycache__")
     for folder in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / folder, dest / folder, ignore=ignore)
+        shutil.copytree(ROOT / folder, dest / folder, ignore=ignore, dirs_exist_ok=True)
     (dest / "bench.yaml").write_text(yaml.safe_dump(config))
     return dest
 

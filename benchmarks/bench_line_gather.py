@@ -28,8 +28,8 @@ from pathlib import Path
 
 import pandas as pd
 import yaml
+from bench_line_dag import copy_project
 
-ROOT = Path(__file__).resolve().parents[1]
 SOURCE = "S0007"
 GATHER = ("rank_stretches", "plot_line_view", "summarise_run", "report_answer")
 RUN = {
@@ -84,16 +84,15 @@ def main() -> None:
     ap.add_argument("--stretches", type=int, default=200)
     ap.add_argument("--keep", type=Path, help="work in this folder and keep it")
     args = ap.parse_args()
+    if args.stretches <= int(SOURCE[1:]):
+        ap.error(f"--stretches {args.stretches}: the line must hold {SOURCE}, the stretch run "
+                 f"whole (at least {int(SOURCE[1:]) + 1} stretches)")
     work = args.keep or Path(tempfile.mkdtemp(prefix="line_gather_"))
     work.mkdir(parents=True, exist_ok=True)
-    shutil.copy(ROOT / "Snakefile", work / "Snakefile")
-    for folder in ("workflow", "config", "profiles"):
-        shutil.copytree(ROOT / folder, work / folder, dirs_exist_ok=True,
-                        ignore=shutil.ignore_patterns("__pycache__"))
     run = {**RUN, "synthetic": {"n_stretches": args.stretches}}
-    (work / "one.yaml").write_text(yaml.safe_dump(run))
+    copy_project(work, run)  # bench.yaml: the one target
     (work / "all.yaml").write_text(yaml.safe_dump({**run, "targets": "all"}))
-    wall, cpu = snakemake(work, "one.yaml")
+    wall, cpu = snakemake(work, "bench.yaml")
     print(f"one target ({SOURCE}) whole: {wall:.0f} s wall, {cpu:.0f} CPU-s")
     res = work / RUN["results_dir"]
     ids = pd.read_csv(res / "synthetic_line/stretches.csv")["stretch_id"].astype(str).tolist()
