@@ -12,7 +12,7 @@ import pytest
 from conftest import TINY, copy_project, planned_jobs
 
 LINE_WIDE = ("synthesise_line", "check_data", "collect_database", "build_global_model",
-             "assemble_synthetic_campaign", "pair_campaign", "rank_stretches", "plot_line_view",
+             "assemble_synthetic_campaign", "rank_stretches", "plot_line_view",
              "summarise_run")
 
 
@@ -48,6 +48,8 @@ def test_line_wide_stages_run_once_and_per_stretch_jobs_scale(line_dag):
     stats, _ = line_dag
     for rule in LINE_WIDE:
         assert stats.get(rule) == 1, rule
+    for rule in ("pair_campaign", "identify_output_noise"):  # once per class of the line
+        assert stats.get(rule) == 4, rule
     blocks = {r: n for r, n in stats.items() if r.startswith("synthesise_stretches_")}
     assert len(blocks) == 8 and set(blocks.values()) == {1}  # 200 stretches, 25 per job
     for rule in ("search_delta", "plot_tau0_figures", "evolve_indicators",
@@ -105,3 +107,21 @@ def test_no_job_that_reads_every_record_waits_behind_the_others(tmp_path):
     readers = jobs[jobs["n_inputs"] >= n_records]
     assert {"check_data", "plot_synthetic_psd"} <= set(readers["rule"]), readers
     assert (readers["priority"] >= 0).all(), readers
+
+
+@pytest.mark.workflow
+def test_the_nominal_train_simulates_the_campaign_runs_of_the_targets_classes_only(tmp_path):
+    """The tiny line's targets are a tangent and a curve-entrance stretch: the reference train
+    (the synthetic campaign's data) runs every class's runs, the nominal train only those of
+    the two classes, whose models alone are identified. Broken once: with every class of the
+    campaign simulated (NOISE_CLASSES = CLASSES_PRESENT) it failed."""
+    jobs = planned_jobs(copy_project(tmp_path, TINY))
+    def classes(rule):
+        return {re.search(r"cls=(\w+)", w).group(1)
+                for w in jobs.loc[jobs["rule"] == rule, "wildcards"]}
+    assert classes("simulate_campaign") == {"tangent", "curve_entrance"}
+    assert classes("identify_output_noise") == {"tangent", "curve_entrance"}
+    assert classes("pair_campaign") == {"tangent", "curve_entrance"}
+    # 4 classes of 11 runs at 3 speeds in chunks of 22 sharing train models: the reference
+    # train's chunks cover them all
+    assert (jobs["rule"] == "run_reference_train").sum() == 2

@@ -2,6 +2,7 @@
 it thinner than it looks, then the models; tables of other stages read whatever columns exist."""
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -133,3 +134,22 @@ def test_realization_counts_say_how_often_the_train_met_its_flanges(tmp_path):
     assert row["realizations"] == 8
     assert row["runs in flange contact"] == 3 / 8
     assert abs(row["distance in flange contact (mean share)"] - 0.4 / 8) < 1e-12
+
+
+def test_campaign_runs_per_class_counted_by_class_and_status(tmp_path):
+    """The simulated campaign runs come one file per class (simulated_runs/<class>.csv);
+    the page counts them per class and status. Broken once: reading the first file only, the
+    curve_entrance row was missing."""
+    files = []
+    for cls, status in (("tangent", ["ok", "ok", "safety"]), ("curve_entrance", ["ok"])):
+        f = tmp_path / f"{cls}.csv"
+        pd.DataFrame({"run_id": [f"R{i}" for i in range(len(status))],
+                      "status": status}).to_csv(f, index=False)
+        files.append(f)
+    page = summary.build_summary(**_inputs(tmp_path), campaign_runs_path=files)
+    table = page[page.index("Campaign runs through the train model"):]
+    table = re.sub(r">\s+<", "><", table[:table.index("</table>")])
+    for row in ("<td>tangent</td><td>ok</td><td>2</td>",
+                "<td>tangent</td><td>safety</td><td>1</td>",
+                "<td>curve_entrance</td><td>ok</td><td>1</td>"):
+        assert row in table, (row, table)

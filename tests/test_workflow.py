@@ -21,6 +21,7 @@ import pytest
 import yaml
 from conftest import RESULTS, TINY, copy_project, digest, planned_jobs, snakemake, spoil
 
+from trackuq.data.campaign import read_campaign
 from trackuq.dynamics.indicators import INDICATOR_LABELS
 
 
@@ -79,9 +80,22 @@ def test_outputs_consistent(tiny_run):
     assert (ranking["reason"].str.len() > 20).all()
     # 2 or 4 realizations cannot certify "below" 0.05: the ranking says so
     assert ranking["warnings"].str.contains("cannot certify").all()
-    pairs = pd.read_csv(res / "campaign/pairs.csv")
-    assert set(pairs["curvature_class"]) == {"tangent", "curve", "curve_entrance", "curve_exit"}
-    for cls in set(pairs["curvature_class"]):
+    # the campaign's data hold every class; the nominal train simulated the runs of the
+    # targets' classes only, and their models alone were identified
+    line = res / "synthetic_line"
+    stretches = pd.read_csv(line / "stretches.csv").set_index("stretch_id")
+    runs = read_campaign(line, stretches)
+    assert set(runs["curvature_class"]) == {"tangent", "curve", "curve_entrance", "curve_exit"}
+    classes = set(stretches.loc[TINY["targets"], "curvature_class"])
+    assert classes == {"tangent", "curve_entrance"}
+    assert {p.name for p in (res / "campaign/simulated").iterdir()} == classes
+    assert {p.stem for p in (res / "output_noise").glob("*.h5")} == classes
+    for cls in classes:
+        sim = pd.read_csv(res / f"campaign/simulated_runs/{cls}.csv", keep_default_na=False)
+        assert set(sim["run_id"]) == set(runs.index[runs["curvature_class"] == cls])
+        pairs = pd.read_csv(res / f"campaign/pairs/{cls}.csv")
+        assert set(pairs["curvature_class"]) == {cls}
+        assert set(pairs["run_id"]) == set(sim.loc[sim["status"] != "diverged", "run_id"])
         with h5py.File(res / f"output_noise/{cls}.h5") as f:
             assert cls in f
     assert (res / "figures/fig3_line_section.png").stat().st_size > 10_000

@@ -79,20 +79,25 @@ if SYNTHETIC and NOISE_SOURCE == "campaign":
 
 if NOISE_SOURCE == "campaign":
 
+    # the nominal train on the campaign runs of one class (NOISE_CLASSES: the classes whose
+    # model the targets read), a chunk of them per job
     rule simulate_campaign:
         input:
             runs=CAMPAIGN_RUNS,
             geometry=lambda wc: [
-                campaign_geometry(r) for r in CAMPAIGN_CHUNKS[int(wc.chunk)]["run_id"]
+                campaign_geometry(r)
+                for r in SIM_CHUNKS[wc.cls][int(wc.chunk)]["run_id"]
             ],
             stretches=LINE_TABLES["stretches"],
             vehicle=config["vehicle"]["file"],
         output:
-            f"{RESULTS}/campaign/simulated/chunk_{{chunk}}.csv",
+            f"{RESULTS}/campaign/simulated/{{cls}}/chunk_{{chunk}}.csv",
         log:
-            f"{LOGS}/simulate_campaign/chunk_{{chunk}}.log",
+            f"{LOGS}/simulate_campaign/{{cls}}_chunk_{{chunk}}.log",
         benchmark:
-            f"{BENCH}/simulate_campaign/chunk_{{chunk}}.tsv"
+            f"{BENCH}/simulate_campaign/{{cls}}_chunk_{{chunk}}.tsv"
+        wildcard_constraints:
+            cls="|".join(NOISE_CLASSES) or "none",
         conda:
             CONDA_ENV
         threads: 1
@@ -101,7 +106,7 @@ if NOISE_SOURCE == "campaign":
             runtime=30,
         params:
             line=config["line"],
-            run_ids=lambda wc: list(CAMPAIGN_CHUNKS[int(wc.chunk)]["run_id"]),
+            run_ids=lambda wc: list(SIM_CHUNKS[wc.cls][int(wc.chunk)]["run_id"]),
             indicators=config["indicators"],
             min_wavelength_m=config["vehicle"]["min_wavelength_m"],
         script:
@@ -111,17 +116,19 @@ if NOISE_SOURCE == "campaign":
         input:
             runs=CAMPAIGN_RUNS,
             stretches=LINE_TABLES["stretches"],
-            simulated=expand(
-                f"{RESULTS}/campaign/simulated/chunk_{{chunk}}.csv",
-                chunk=range(len(CAMPAIGN_CHUNKS)),
+            simulated=lambda wc: expand(
+                f"{RESULTS}/campaign/simulated/{wc.cls}/chunk_{{chunk}}.csv",
+                chunk=range(len(SIM_CHUNKS[wc.cls])),
             ),
         output:
-            pairs=f"{RESULTS}/campaign/pairs.csv",
-            runs=f"{RESULTS}/campaign/simulated_runs.csv",
+            pairs=f"{RESULTS}/campaign/pairs/{{cls}}.csv",
+            runs=f"{RESULTS}/campaign/simulated_runs/{{cls}}.csv",
         log:
-            f"{LOGS}/pair_campaign.log",
+            f"{LOGS}/pair_campaign/{{cls}}.log",
         benchmark:
-            f"{BENCH}/pair_campaign.tsv"
+            f"{BENCH}/pair_campaign/{{cls}}.tsv"
+        wildcard_constraints:
+            cls="|".join(NOISE_CLASSES) or "none",
         conda:
             CONDA_ENV
         resources:

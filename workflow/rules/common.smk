@@ -284,9 +284,9 @@ def sampled_chunks(sid, tau):
 
 def _campaign_layout():
     """The campaign runs, known at parse time (planned for the synthetic line, read from
-    DATA_DIR/campaign/runs.csv otherwise), cut into chunks that share train models."""
+    DATA_DIR/campaign/runs.csv otherwise), the line's stretches and the chunk size."""
     if NOISE_SOURCE != "campaign":
-        return None, []
+        return None, None, 0
     chunk_size = config["campaign"]["chunk_size"]
     if SYNTHETIC:
         line_settings = _synthetic_line_settings()
@@ -311,7 +311,7 @@ def _campaign_layout():
                 f"bad campaign data: {err}\n(fix it, remove the campaign folder to run without "
                 f"model-error noise, or set output_noise_model to an identified model)"
             ) from None
-    return plan, monte_carlo.chunk_runs(plan, stretches, chunk_size)
+    return plan, stretches, chunk_size
 
 
 def measurement(sid, tau):
@@ -372,7 +372,7 @@ def noise_models(wildcards=None):
     class, or none (C_mod = C_sim, flagged in c_mod.csv and on the report)."""
     if NOISE_SOURCE == "model":
         return [NOISE_MODEL_FILE]
-    return [f"{RESULTS}/output_noise/{c}.h5" for c in CLASSES_PRESENT]
+    return [f"{RESULTS}/output_noise/{c}.h5" for c in NOISE_CLASSES]
 
 
 def _stretch_classes():
@@ -443,8 +443,7 @@ def stretch_noise_model(wildcards):
 
 
 CAMPAIGN_SETTINGS = with_workflow_seed(config["campaign"]["synthetic"])
-CAMPAIGN_PLAN, CAMPAIGN_CHUNKS = _campaign_layout()
-CAMPAIGN_CHUNKS = [chunk.to_dict("list") for chunk in CAMPAIGN_CHUNKS]
+CAMPAIGN_PLAN, _CAMPAIGN_STRETCHES, _CAMPAIGN_CHUNK_SIZE = _campaign_layout()
 CLASSES_PRESENT = (
     sorted(
         set(CAMPAIGN_PLAN["curvature_class"]),
@@ -453,6 +452,39 @@ CLASSES_PRESENT = (
     if CAMPAIGN_PLAN is not None
     else []
 )
+
+
+def _noise_classes():
+    """The classes whose output-noise model is identified: those of the targets that the
+    campaign has runs of (a target's jobs read its own class's model), or every class of the
+    campaign when some target's class has none (its jobs then read every model)."""
+    wanted = {STRETCH_CLASS[sid] for sid in TARGETS}
+    if not wanted <= set(CLASSES_PRESENT):
+        return CLASSES_PRESENT
+    return [c for c in CLASSES_PRESENT if c in wanted]
+
+
+NOISE_CLASSES = _noise_classes()
+
+
+def _chunks(plan):
+    """Runs of ``plan`` in chunks that share train models (lists per column)."""
+    return [
+        chunk.to_dict("list")
+        for chunk in monte_carlo.chunk_runs(
+            plan, _CAMPAIGN_STRETCHES, _CAMPAIGN_CHUNK_SIZE
+        )
+    ]
+
+
+#: the synthetic campaign's reference train runs every planned run (they are the line's
+#: campaign data); the nominal train simulates the runs of NOISE_CLASSES only, in chunks per
+#: class, so that a target of another class adds its class's chunks and leaves these as they are
+CAMPAIGN_CHUNKS = _chunks(CAMPAIGN_PLAN) if CAMPAIGN_PLAN is not None else []
+SIM_CHUNKS = {
+    cls: _chunks(CAMPAIGN_PLAN[CAMPAIGN_PLAN["curvature_class"] == cls])
+    for cls in NOISE_CLASSES
+}
 
 
 def all_measurements():
@@ -529,7 +561,7 @@ def get_final_outputs(wildcards):
     out.append(f"{RESULTS}/figures/line_view.png")
     out.append(f"{RESULTS}/summary.html")
     out.append(f"{RESULTS}/vehicle/characteristics.json")
-    for cls in CLASSES_PRESENT:
+    for cls in NOISE_CLASSES:
         out.append(f"{RESULTS}/output_noise/figures/fig4_err_{cls}.png")
     for sid in TARGETS:
         d = stretch_dir(sid)

@@ -192,7 +192,7 @@ rule summarise_run:
         thresholds=rules.derive_thresholds.output[0],
         characteristics=f"{RESULTS}/vehicle/characteristics.json",
         campaign_runs=(
-            [f"{RESULTS}/campaign/simulated_runs.csv"]
+            [f"{RESULTS}/campaign/simulated_runs/{c}.csv" for c in NOISE_CLASSES]
             if NOISE_SOURCE == "campaign"
             else []
         ),

@@ -10,7 +10,7 @@ wildcard_constraints:
 
 rule identify_output_noise:
     input:
-        pairs=f"{RESULTS}/campaign/pairs.csv",
+        pairs=f"{RESULTS}/campaign/pairs/{{cls}}.csv",
     output:
         f"{RESULTS}/output_noise/{{cls}}.h5",
     log:
@@ -32,7 +32,7 @@ rule identify_output_noise:
 rule plot_output_noise:
     input:
         model=rules.identify_output_noise.output[0],
-        pairs=f"{RESULTS}/campaign/pairs.csv",
+        pairs=f"{RESULTS}/campaign/pairs/{{cls}}.csv",
     output:
         fig4=report(
             f"{RESULTS}/output_noise/figures/fig4_err_{{cls}}.png",

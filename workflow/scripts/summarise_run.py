@@ -11,7 +11,7 @@ with run_logged(snakemake) as log:
     page = summary.build_summary(
         snakemake.input.global_model, dict(zip(targets, snakemake.input.deltas)),
         dict(zip(targets, snakemake.input.projections)), noise, c_sim, snakemake.input.ranking,
-        snakemake.input.campaign_runs[0] if snakemake.input.campaign_runs else None,
+        list(snakemake.input.campaign_runs),
         snakemake.input.thresholds, data_set=snakemake.params.data_set,
         noise_source=snakemake.params.noise_source,
         noise_model_name=", ".join(snakemake.input.noise), risk_level=snakemake.params.risk_level,

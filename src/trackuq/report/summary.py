@@ -305,6 +305,22 @@ def collect_warnings(*, noise_source: str, noise_model_name: str, delta_paths, c
     return out
 
 
+def _campaign_runs(paths) -> pd.DataFrame | None:
+    """The campaign runs simulated through the nominal train (one file per class, or a
+    single file), with their class; None when there are none."""
+    if paths is None:
+        return None
+    paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
+    frames = []
+    for path in (Path(p) for p in paths):
+        if path.is_file():
+            frame = pd.read_csv(path, keep_default_na=False)
+            if "curvature_class" not in frame:   # a class's file: named after the class
+                frame["curvature_class"] = path.stem
+            frames.append(frame)
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
 def build_summary(global_summary_path, delta_paths: dict[str, str],
                   projection_paths: dict[str, str], noise_paths: dict[str, str],
                   c_sim_paths: dict[tuple[str, int], str], ranking_path,
@@ -314,7 +330,8 @@ def build_summary(global_summary_path, delta_paths: dict[str, str],
                   characteristics_path=None, log=None) -> str:
     """HTML of the summary page (self-contained, embedded by Snakemake's report).
 
-    ``data_dir`` defaults to the data folder recorded by the data check (``data_check_path``)."""
+    ``data_dir`` defaults to the data folder recorded by the data check (``data_check_path``);
+    ``campaign_runs_path``: the simulated campaign runs, one file or one per class."""
     g = json.loads(Path(global_summary_path).read_text())
     check = json.loads(Path(data_check_path).read_text()) if data_check_path else {}
     data_dir = data_dir or check.get("data_dir", "")
@@ -388,10 +405,12 @@ def build_summary(global_summary_path, delta_paths: dict[str, str],
     else:
         parts.append("<h2>Output noise per curvature class (Eqs 26-33)</h2><p>Not available: "
                      "no output-noise model in this run.</p>")
-    if campaign_runs_path and Path(campaign_runs_path).is_file():
-        camp = pd.read_csv(campaign_runs_path, keep_default_na=False)
-        counts = camp["status"].value_counts().rename_axis("status").reset_index(name="runs")
-        parts.append(_table(counts, "Campaign runs through the train model (status)"))
+    camp = _campaign_runs(campaign_runs_path)
+    if camp is not None:
+        counts = (camp.groupby(["curvature_class", "status"]).size()
+                  .reset_index(name="runs").rename(columns={"curvature_class": "class"}))
+        parts.append(_table(counts, "Campaign runs through the train model (status), for "
+                                    "the classes whose output noise the targets read"))
     parts.append(_table(realization_counts(c_sim_paths),
                         "Monte-Carlo vehicle runs (status of every realization; none dropped)"))
     if thresholds_path and Path(thresholds_path).is_file():
