@@ -16,6 +16,7 @@ import resource
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 from cluster_run import CONFIG, SUBMITTED, cluster_unavailable
@@ -80,15 +81,28 @@ GATHER_TARGETS = {"maintenance_ranking.csv", "summary.html", "answer.html", "lin
                   "figures/line_view.png"}
 
 
+def _class_files(key: str, classes) -> bool:
+    """Whether a result file is a curvature class's campaign simulation, pairs or model."""
+    name = Path(key).name
+    return any(f"/{c}/" in key or name in (f"{c}.csv", f"{c}.h5") or name.endswith(f"_{c}.png")
+               for c in classes)
+
+
 @pytest.mark.cluster
 @pytest.mark.slow
-def test_results_equal_the_local_run_bitwise(slurm_run, tiny_digest):
+def test_results_equal_the_local_run_bitwise(slurm_run, tiny_run, tiny_digest):
     """The local reference is the session's uninterrupted run of the tiny line (both targets):
-    the SLURM run's files are its files but the other target's, bitwise equal but for the
-    products that gather every target."""
+    the SLURM run's files are its files but the other target's (its stretch's and its class's
+    campaign simulation and model), bitwise equal but for the products that gather every
+    target."""
     final, partial = slurm_run["final"], slurm_run["after_keep_going"]
     others = tuple(f"stretches/{s}/" for s in TINY["targets"] if s not in CONFIG["targets"])
-    expected = {k for k in tiny_digest if not k.startswith(others)}
+    stretches = pd.read_csv(tiny_run / RESULTS / "synthetic_line/stretches.csv")
+    cls = stretches.set_index("stretch_id")["curvature_class"]
+    other_classes = set(cls[list(TINY["targets"])]) - set(cls[list(CONFIG["targets"])])
+    assert other_classes, "the tiny line's two targets are expected in two classes"
+    expected = {k for k in tiny_digest
+                if not k.startswith(others) and not _class_files(k, other_classes)}
     assert sorted(final) == sorted(expected), (
         sorted(set(final) ^ expected)[:10], "not the same files as the local run")
     different = {k for k in final if final[k] != tiny_digest[k]}
