@@ -3,6 +3,7 @@ and the two-sided confidence sequence, on Bernoulli streams and on generated law
 
     python benchmarks/bench_decisions.py [--repetitions 2000] [--cap 2000] [--chunk 30]
         [--stretch results/stretches/S0007 --thresholds results/thresholds.csv]
+        [--stretch-chunk 20]
 
 1. Bernoulli streams at p = 0, 0.01, 0.03, 0.05, 0.07, 0.10, 0.2 (looks after every chunk up to
    the cap): wrong-decision rate, undecided rate and the realizations at stopping (median,
@@ -111,8 +112,10 @@ def laws_table(settings, forecast, n_rep):
                   f"{np.mean(count[1]):>7.0f}", flush=True)
 
 
-def stretch_table(stretch, thresholds_path, forecast, n_rep):
-    settings = LocalSamplingSettings.from_config()
+def stretch_table(stretch, thresholds_path, forecast, n_rep, chunk=None):
+    """``chunk``: the sampler's chunk (and first look) instead of the configured one."""
+    settings = LocalSamplingSettings.from_config(
+        {} if chunk is None else {"chunk_size": chunk, "min_realizations": chunk})
     thresholds = read_thresholds(thresholds_path)
     paths = sorted(Path(stretch).glob("tau_*/c_mod.csv"),
                    key=lambda p: int(p.parent.name.split("_")[1]))
@@ -154,6 +157,8 @@ def main() -> None:
     ap.add_argument("--thresholds", default="results/thresholds.csv")
     ap.add_argument("--stretch-repetitions", type=int, default=20)
     ap.add_argument("--law-cap", type=int, default=300)
+    ap.add_argument("--stretch-chunk", type=int,
+                    help="section 3 with this chunk and first look instead of the configured")
     args = ap.parse_args()
     c0 = time.process_time()
     forecast = ForecastSettings.from_config()
@@ -165,7 +170,8 @@ def main() -> None:
         {"n_realizations": args.law_cap, "chunk_size": args.chunk, "adaptive": True,
          "min_realizations": args.chunk}), forecast, args.repetitions)
     if args.stretch:
-        stretch_table(args.stretch, args.thresholds, forecast, args.stretch_repetitions)
+        stretch_table(args.stretch, args.thresholds, forecast, args.stretch_repetitions,
+                      args.stretch_chunk)
     print(f"\nCPU {time.process_time() - c0:.1f} s")
 
 
