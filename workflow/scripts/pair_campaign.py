@@ -5,6 +5,7 @@ from pathlib import Path
 import pandas as pd
 
 from trackuq.data import campaign, measurements
+from trackuq.errors import DataError
 from trackuq.io import write_csv
 from trackuq.workflow import run_logged
 
@@ -16,6 +17,10 @@ with run_logged(snakemake) as log:
     runs = runs[runs["curvature_class"] == cls]
     sims = [pd.read_csv(p, keep_default_na=False, na_values=["nan", "NaN"])
             for p in snakemake.input.simulated]
+    if not any(len(s) for s in sims):
+        raise DataError(f"{snakemake.input.runs}: none of the {len(runs)} campaign runs of class "
+                        f"{cls} was simulated (the chunks {', '.join(snakemake.input.simulated)} "
+                        f"are empty); expected the runs the workflow planned from this file")
     sim = pd.concat([s for s in sims if len(s)], ignore_index=True)
     pairs = campaign.pairs_table(runs, sim)
     log.info("%s: %d pairs of %d runs; status of the simulated runs: %s", cls, len(pairs),
